@@ -140,7 +140,8 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
 
     from acsla.learning.config import DQNSettings, NetSettings
     from acsla.learning.dqn import make_loss, make_qnet
-    from acsla.learning.sasf import learner_transitions
+    from acsla.learning.networks import InputShapes
+    from acsla.learning.sasf import agent_transitions
     from acsla.torchrl_env import make_torchrl_env
 
     torch.set_num_threads(1)
@@ -157,10 +158,9 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
         fps = b * steps / (time.perf_counter() - start)
         figures[f"frames_per_s_B{b}"] = fps
         out(f"B = {b:2d}: {fps:7.1f} env frames/s ({steps} steps of {b} scenarios, {threads} threads)")
-        replay = learner_transitions(stepped, 0)
+        replay = agent_transitions(stepped, 0)
     cfg = DQNSettings()
-    nx, ny = scenario.region.cells
-    qnet = make_qnet((ny, nx), env.tasks[0].observer.cooperation_shape, env.num_actions, NetSettings())
+    qnet = make_qnet(InputShapes.of(env.tasks[0]), env.num_actions, NetSettings())
     loss, _ = make_loss(qnet, env.num_actions, cfg)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     batch = replay[torch.randint(0, replay.batch_size[0], (cfg.batch,))]

@@ -71,6 +71,17 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from acsla.learning.checkpoint import CheckpointError, export_policy
+
+    try:
+        out = export_policy(args.checkpoint, args.out)
+    except CheckpointError as err:
+        raise ConfigError("export", str(err)) from None
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB): the policy of {args.checkpoint}, without its replay buffer and optimisers")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -231,6 +242,11 @@ def make_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue from <run.out>/checkpoint.pt")
     train.add_argument("--no-progress", action="store_true")
     train.set_defaults(func=cmd_train)
+
+    export = sub.add_parser("export", help="copy a training checkpoint's policy alone into a small file (for sharing, docs, evaluate and render)")
+    export.add_argument("checkpoint", help="a training checkpoint, e.g. runs/dqn/checkpoint.pt")
+    export.add_argument("out", help="the policy file to write (.pt)")
+    export.set_defaults(func=cmd_export)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16 and gradient updates/s")

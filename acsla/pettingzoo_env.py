@@ -27,7 +27,7 @@ class SearchParallelEnv(ParallelEnv):
         theta = self.task.scenario.team.max_turn
         self.turns = np.linspace(-theta, theta, num_actions)
         specs = self.task.observation_spec(self.task.world.physics)
-        self._obs_space = spaces.Dict({k: spaces.Box(-1.0 if k != "cooperation" else 0.0, 1.0 if k != "cooperation" else np.inf, shape=s.shape[1:], dtype=np.float32) for k, s in specs.items()})
+        self._obs_space = spaces.Dict({k: spaces.Box(float(s.minimum), float(s.maximum), shape=s.shape[1:], dtype=np.float32) for k, s in specs.items()})
         self._act_space = spaces.Box(-theta, theta, shape=(1,), dtype=np.float32) if actions == "continuous" else spaces.Discrete(num_actions)
 
     @functools.lru_cache(maxsize=None)  # noqa: B019 (PettingZoo asks for the same object each call)

@@ -34,10 +34,10 @@ def dispersion(distances: np.ndarray, comm_radius: float, active: np.ndarray) ->
     return 1.0 - close / others
 
 
-def collision(distances: np.ndarray, avoid_radius: float) -> np.ndarray:
-    """Formula 27 without its weight: -Σ_j 1/d_ij² over AUVs closer than R_a."""
+def collision(distances: np.ndarray, avoid_radius: float, floor: float) -> np.ndarray:
+    """Formula 27 without its weight: -Σ_j 1/max(d_ij, floor)² over AUVs closer than R_a."""
     near = distances < avoid_radius
-    return -np.where(near, 1.0 / np.maximum(distances, 1e-6) ** 2, 0.0).sum(axis=1)
+    return -np.where(near, 1.0 / np.maximum(distances, floor) ** 2, 0.0).sum(axis=1)
 
 
 def time_bonus(k_end: int, k_max: int, cfg: Reward) -> float:

@@ -268,23 +268,41 @@ class Reward:
     k1: int = 200
     k2: int = 400
     beta_eta: float = 0.5  # eta = mean exp(-beta_eta |L|)
+    # m; closer pairs count as this close in the collision term. Hulls pass through each other in
+    # the simulation, and formula 27's 1/d^2 is unbounded: without a floor one near pass can cost
+    # more than a whole search earns.
+    collision_floor: float = 0.5
+    # Whose evidence r_s credits: "team" (SPEC §6: the change of the AUV's fused map, the
+    # teammates' shared looks included) or "own" (beyond the paper: only the change its own scan
+    # made, a difference reward that does not pay an AUV for what the others found).
+    credit: str = "team"
 
     def check(self, prefix: str) -> None:
+        if self.credit not in CREDITS:
+            raise ConfigError(f"{prefix}.credit", f"must be one of {', '.join(CREDITS)}, got {self.credit!r}")
         for name in ("beta1", "beta2", "beta3", "beta4", "beta5", "beta6", "beta7", "gamma1", "gamma2"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{prefix}.{name}", f"must be >= 0 (the signs are in the formulas), got {getattr(self, name)}")
         if not 0 < self.k1 < self.k2:
             raise ConfigError(f"{prefix}.k1", f"must satisfy 0 < k1 < k2 ({self.k2}), got {self.k1}")
-        _positive(prefix, beta_eta=self.beta_eta)
+        _positive(prefix, beta_eta=self.beta_eta, collision_floor=self.collision_floor)
+
+
+CREDITS = ("team", "own")
 
 
 @dataclass(frozen=True)
 class Observation:
     position_sigma: float = 1.0  # cells, width of the own-position bump
     neighbour_sigma: float = 1.0  # cells, width of each neighbour's bump on the cooperation map
+    # The egocentric view (beyond the paper): the map's uncertainty, the region's extent and the
+    # heard teammates, centred on the AUV and turned to its heading, so "what lies ahead" is the
+    # same pattern wherever the AUV is.
+    ego_cells: int = 25  # the view is ego_cells x ego_cells
+    ego_resolution: float = 2.0  # m per view cell (25 x 2 m sees the whole 25 m region from anywhere)
 
     def check(self, prefix: str) -> None:
-        _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma)
+        _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma, ego_cells=self.ego_cells, ego_resolution=self.ego_resolution)
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,7 @@ class CooperativeSearch(base.Task):
         b = scenario.belief
         self.belief = TeamBelief(self.num_auvs, self.num_cells, scenario.fusion.mode, b.l_max, float(log_odds(b.prior)))
         obs = scenario.observation
-        self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma)
+        self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma, obs.ego_cells, obs.ego_resolution, (b.p_minus, b.p_plus))
         self._dropouts = {(d.step, d.auv) for d in scenario.fusion.dropouts}
         self._reset_state()
         self.reseed(scenario.seed if seed is None else seed)
@@ -92,6 +92,7 @@ class CooperativeSearch(base.Task):
         P_prev = self.belief.P
         scan = self.last_scan = self.world.end_step()
         q, observed = scan_increments(scan, self.num_auvs, self.num_cells)
+        own = np.clip(self.belief.L + q, -sc.belief.l_max, sc.belief.l_max)  # each map after its own scan only
         positions = physics.auv_positions()
         active = self.world.active
         self.heard = neighbours(positions, sc.team.communication_radius, active, sc.fusion.link_loss, self.world.comms_rng)
@@ -102,16 +103,17 @@ class CooperativeSearch(base.Task):
         self.metrics.record(self.step, P_bar, distances)
         self.done = all_decided(P_bar, sc.belief.p_plus, sc.belief.p_minus)
         self.truncated = not self.done and self.step >= sc.episode.k_max
-        self._rewards(P_prev, P, distances, active)
+        self._rewards(P_prev, P, own, distances, active)
 
-    def _rewards(self, P_prev: np.ndarray, P: np.ndarray, distances: np.ndarray, active: np.ndarray) -> None:
+    def _rewards(self, P_prev: np.ndarray, P: np.ndarray, own: np.ndarray, distances: np.ndarray, active: np.ndarray) -> None:
         sc, n = self.scenario, self.num_auvs
         eta = R.uncertainty(self.belief.L, sc.reward.beta_eta)
+        credited = eta if sc.reward.credit == "team" else R.uncertainty(own, sc.reward.beta_eta)
         raw = {name: np.zeros(n) for name in R.TERMS}
         raw["declare"] = R.new_declarations(P_prev, P, sc.belief.p_plus)
         raw["dispersion"] = R.dispersion(distances, sc.team.communication_radius, active)
-        raw["collision"] = R.collision(distances, sc.team.avoidance_radius)
-        raw["uncertainty"] = R.uncertainty_reduction(self.eta, eta)
+        raw["collision"] = R.collision(distances, sc.team.avoidance_radius, sc.reward.collision_floor)
+        raw["uncertainty"] = R.uncertainty_reduction(self.eta, credited)
         if self.done or self.truncated:
             raw["all_found"], raw["missed"] = R.end_of_search(P, self.world.target_cells, sc.belief.p_plus)
             raw["time"] = np.full(n, R.time_bonus(self.step, sc.episode.k_max, sc.reward))
@@ -144,8 +146,9 @@ class CooperativeSearch(base.Task):
         return {
             "belief": specs.BoundedArray((n, ny, nx), np.float32, 0.0, 1.0, name="belief"),
             "position": specs.BoundedArray((n, ny, nx), np.float32, 0.0, 1.0, name="position"),
-            "cooperation": specs.Array((n, *m), np.float32, name="cooperation"),
+            "cooperation": specs.BoundedArray((n, *m), np.float32, 0.0, np.inf, name="cooperation"),
             "heading": specs.BoundedArray((n, 2), np.float32, -1.0, 1.0, name="heading"),
+            "ego": specs.BoundedArray((n, *self.observer.ego_shape), np.float32, 0.0, np.inf, name="ego"),
         }
 
     def reward_spec(self) -> specs.Array:

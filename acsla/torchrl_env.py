@@ -64,6 +64,7 @@ class SearchEnv(EnvBase):
             position=Bounded(0.0, 1.0, shape=(*group, ny, nx), dtype=torch.float32),
             cooperation=Unbounded(shape=(*group, *coop), dtype=torch.float32),
             heading=Bounded(-1.0, 1.0, shape=(*group, 2), dtype=torch.float32),
+            ego=Bounded(0.0, float("inf"), shape=(*group, *self.tasks[0].observer.ego_shape), dtype=torch.float32),
             shape=group,
         )
         info = Composite({name: Unbounded(shape=(*group, 1), dtype=torch.float32) for name in TERMS}, shape=group)

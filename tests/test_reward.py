@@ -66,8 +66,10 @@ def test_dispersion_hand_placed():
 def test_collision_inverse_square_within_avoidance_radius():
     # 0 has neighbours at 1.0 and 1.5 m; 3 sits exactly at R_a = 2 from 0 (not closer, so no term)
     positions = np.array([[0.0, 0.0], [1.0, 0.0], [-1.5, 0.0], [0.0, 2.0]])
-    c = R.collision(R.pair_distances(positions), 2.0)
+    c = R.collision(R.pair_distances(positions), 2.0, floor=0.5)
     np.testing.assert_allclose(c, [-(1.0 + 1 / 2.25), -1.0, -1 / 2.25, 0.0], rtol=1e-12)
+    # closer than the floor counts as the floor: a pair 0.1 m apart costs 1 / 0.5² each, not 100
+    np.testing.assert_allclose(R.collision(R.pair_distances(np.array([[0.0, 0.0], [0.1, 0.0]])), 2.0, floor=0.5), [-4.0, -4.0], rtol=1e-12)
 
 
 def test_time_bonus_segments():
@@ -242,3 +244,63 @@ def test_heading_is_sin_cos():
     obs = b.build(np.full((3, 24), 0.5), np.array([[1.0, 1.0, -2], [3.0, 1.0, -2], [5.0, 3.0, -2]]), headings, np.ones(3, dtype=bool))
     np.testing.assert_allclose(obs["heading"], [[0.0, 1.0], [1.0, 0.0], [0.5, math.sqrt(3) / 2]], atol=1e-7)
     assert obs["heading"].dtype == np.float32
+
+
+def ego_builder(ego_cells, ego_resolution, nx=6, ny=4):
+    return ObservationBuilder((nx, ny), (1.0, 1.0), 8.0, position_sigma=1.0, neighbour_sigma=1.0, ego_cells=ego_cells, ego_resolution=ego_resolution)
+
+
+def test_egocentric_view_turns_with_the_heading():
+    b = ego_builder(4, 1.0)  # one sample per view cell at ahead / left offsets 1.5, 0.5, -0.5, -1.5 m
+    P = np.random.default_rng(0).uniform(0.0, 1.0, (1, 24))
+    u = 4 * P[0] * (1 - P[0])
+    x, y = 2.3, 1.6
+    for psi in (0.0, math.pi / 2, 0.7):
+        ego = b.build(P, np.array([[x, y, -2.0]]), np.array([psi]), np.ones(1, dtype=bool))["ego"]
+        assert ego.shape == (1, 4, 4, 4) == (1, *b.ego_shape) and ego.dtype == np.float32
+        for a in range(4):  # row 0: farthest ahead; column 0: farthest to the left
+            for c in range(4):
+                f, l = 1.5 - a, 1.5 - c
+                px, py = x + f * math.cos(psi) - l * math.sin(psi), y + f * math.sin(psi) + l * math.cos(psi)
+                inside = 0 <= px < 6 and 0 <= py < 4
+                expected = u[int(py) * 6 + int(px)] if inside else 0.0
+                assert ego[0, 0, a, c] == pytest.approx(expected, abs=1e-6), (psi, a, c)
+                assert ego[0, 1, a, c] == float(inside and 0.01 <= P[0, int(py) * 6 + int(px)] <= 0.99)
+                assert ego[0, 2, a, c] == float(inside)
+    # by hand, heading north: row 0 is 1.5 m ahead (y 3.1), column 1 is 0.5 m to the left, which
+    # faces west (x 1.8): cell (1, 3)
+    ego = b.build(P, np.array([[x, y, -2.0]]), np.array([math.pi / 2]), np.ones(1, dtype=bool))["ego"]
+    assert ego[0, 0, 0, 1] == pytest.approx(u[3 * 6 + 1], abs=1e-6)
+
+
+def test_egocentric_view_averages_the_cells_it_covers_and_marks_the_edge():
+    b = ego_builder(2, 2.0, nx=4, ny=4)  # 2 x 2 view cells of 2 m, each the mean of 2 x 2 map cells
+    P = np.random.default_rng(1).uniform(0.0, 1.0, (1, 16))
+    u = (4 * P[0] * (1 - P[0])).reshape(4, 4)
+    ego = b.build(P, np.array([[2.0, 2.0, -2.0]]), np.zeros(1), np.ones(1, dtype=bool))["ego"][0]
+    # heading east from the centre: ahead-left is the north-east quarter (x 2-4, y 2-4)
+    assert ego[0, 0, 0] == pytest.approx(u[2:, 2:].mean(), abs=1e-6)
+    assert ego[0, 1, 1] == pytest.approx(u[:2, :2].mean(), abs=1e-6)  # behind-right: south-west
+    near_edge = b.build(P, np.array([[3.0, 2.0, -2.0]]), np.zeros(1), np.ones(1, dtype=bool))["ego"][0]
+    assert near_edge[2, 0, 0] == pytest.approx(0.5)  # half of the ahead-left view cell lies past x = 4
+    assert near_edge[0, 0, 0] == pytest.approx(u[2:, 3].mean() / 2, abs=1e-6)
+    # "undecided" marks a view cell holding any undecided map cell, however faint
+    P[0, :] = 0.001
+    P[0, 2 * 4 + 3] = 0.011  # cell (3, 2), just above P- = 0.01
+    ego = b.build(P, np.array([[2.0, 2.0, -2.0]]), np.zeros(1), np.ones(1, dtype=bool))["ego"][0]
+    assert ego[1].tolist() == [[1.0, 0.0], [0.0, 0.0]] and ego[0, 0, 0] < 0.02
+
+
+def test_egocentric_teammates():
+    b = ego_builder(8, 1.0, nx=20, ny=20)  # view-cell centres at 3.5 ... -3.5 m
+    positions = np.array([[10.0, 10.0, -2.0], [11.5, 12.5, -2.0], [10.0, 4.0, -2.0]])
+    heard = np.array([[True, True, False], [True, True, True], [False, True, True]])
+    ego = b.build(np.full((3, 400), 0.5), positions, np.array([math.pi / 2, 0.0, 0.0]), heard)["ego"]
+    # AUV 0 faces north: 1 is 2.5 m ahead and 1.5 m to the right -> row 1, column 5, a unit peak
+    assert np.unravel_index(ego[0, 3].argmax(), (8, 8)) == (1, 5)
+    assert ego[0, 3, 1, 5] == pytest.approx(1.0)
+    # 2 was not heard by 0; every view lacks its own AUV
+    assert ego[2, 3].max() < 1e-3  # 2 heard only 1, which is 8.5 m away: outside its view
+    # AUV 1 faces east: 0 is 1.5 m behind and 2.5 m to the right -> row 5, column 6
+    assert np.unravel_index(ego[1, 3].argmax(), (8, 8)) == (5, 6)
+    assert ego[1, 3, 5, 6] == pytest.approx(1.0, abs=1e-6)

@@ -4,6 +4,7 @@ import pytest
 from absl.testing import absltest
 from dm_env import test_utils
 
+from acsla.belief import scan_increments
 from acsla.grid import cell_index
 from acsla.policies import BASELINES, make_policy
 from acsla.policies.lawnmower import lane_positions
@@ -179,3 +180,26 @@ def test_reward_terms_match_the_state_they_describe():
     assert np.allclose(terms["collision"], sc.reward.beta5 * collision) and collision.min() < 0  # they started close
     assert np.allclose(terms["declare"], sc.reward.beta1 * declare)
     assert np.allclose(step.reward, sum(terms.values()))
+
+
+@pytest.mark.parametrize("mode", ["consensus", "exact_once"])
+def test_own_credit_pays_only_for_an_auvs_own_scan(mode):
+    """r_s with credit=own: the relative drop of η that each AUV's own increments made, whatever
+    the teammates shared; with credit=team (SPEC §6) the drop of the fused map."""
+    runs = {}
+    for credit in ("team", "own"):
+        env = make_env("paper", seed=3, **{"reward.credit": credit, "fusion.mode": mode})
+        env.reset()
+        task, sc = env.task, env.task.scenario
+        rs = []
+        for _ in range(12):
+            L_prev = task.belief.L.copy()
+            env.step(np.zeros(4))
+            q, _ = scan_increments(task.last_scan, 4, sc.region.num_cells)
+            after = task.belief.L if credit == "team" else np.clip(L_prev + q, -sc.belief.l_max, sc.belief.l_max)
+            eta_prev, eta = (np.exp(-sc.reward.beta_eta * np.abs(x)).mean(axis=1) for x in (L_prev, after))
+            assert np.allclose(task.reward_terms["uncertainty"], sc.reward.beta7 * (eta_prev - eta) / eta_prev)
+            rs.append(task.reward_terms["uncertainty"].copy())
+        runs[credit] = np.array(rs)
+    # the same episode (rewards do not steer it); teammates' shared looks count only for "team"
+    assert (runs["team"] >= runs["own"] - 1e-12).mean() > 0.9 and (runs["team"] > runs["own"] + 1e-6).any()

@@ -4,20 +4,22 @@ import copy
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 
 from acsla.cli import main
 from acsla.config import build
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from acsla.learning.common import load_policy
 from acsla.learning.config import DQNConfig
-from acsla.learning.networks import DuelingQNet, NetConfig
+from acsla.learning.networks import DuelingQNet, InputShapes, NetConfig
+from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors
 
 TINY = {
     "seed": 3,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
     "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
-    "dqn": {"warmup": 20, "batch": 16, "lr": 1e-3, "target_update": 10000, "epsilon_steps": 50},
+    "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
@@ -44,14 +46,14 @@ def train(cfg, resume=False):
 
 
 def test_frozen_copy_changes_only_at_sync_points():
-    live = DuelingQNet((25, 25), (16, 16), 7, NetConfig((4,), (4,), 16))
+    live = DuelingQNet(InputShapes((25, 25), (16, 16), (3, 9, 9)), 7, NetConfig((4,), (4,), 16, ego_channels=(4,)))
     actors = SASFActors(live, learner=1)
     before = copy.deepcopy(actors.frozen.state_dict())
     with torch.no_grad():
         for p in live.parameters():
             p.add_(0.1)
     assert all(torch.equal(before[k], v) for k, v in actors.frozen.state_dict().items())
-    obs = {"belief": torch.rand(2, 3, 25, 25), "position": torch.rand(2, 3, 25, 25), "cooperation": torch.rand(2, 3, 16, 16), "heading": torch.rand(2, 3, 2)}
+    obs = {"belief": torch.rand(2, 3, 25, 25), "position": torch.rand(2, 3, 25, 25), "cooperation": torch.rand(2, 3, 16, 16), "heading": torch.rand(2, 3, 2), "ego": torch.rand(2, 3, 3, 9, 9)}
     q = actors.q_values(obs)
     assert torch.allclose(q[:, 1], live(**{k: v[:, 1] for k, v in obs.items()}))  # the learner uses the live net
     assert torch.allclose(q[:, 0], actors.frozen(**{k: v[:, 0] for k, v in obs.items()}))
@@ -72,7 +74,7 @@ def test_tiny_dqn_run_completes_and_lowers_its_loss(tmp_path):
     from acsla.learning.dqn import make_loss, make_qnet
 
     torch.manual_seed(cfg.seed)  # train/dqn.py draws the initial weights right after this
-    qnet = make_qnet((25, 25), (16, 16), 7, cfg.net)
+    qnet = make_qnet(InputShapes((25, 25), (16, 16), (3, 25, 25)), 7, cfg.net)
     initial = copy.deepcopy(qnet.state_dict())
     loss, _ = make_loss(qnet, 7, cfg.dqn)
     loss.load_state_dict(state["loss"])
@@ -88,14 +90,46 @@ def test_tiny_dqn_run_completes_and_lowers_its_loss(tmp_path):
         assert (tmp_path / "dqn" / "scalars" / "reward" / f"{name}.csv").exists()
 
 
-def test_resume_continues_identically(tmp_path):
-    whole = train(config(tmp_path / "whole", **{"run.total_steps": 40}))
-    train(config(tmp_path / "split", **{"run.total_steps": 20}))  # "killed" after its checkpoint at 20
-    split = train(config(tmp_path / "split", **{"run.total_steps": 40}), resume=True)
+@pytest.mark.parametrize("extra", [{}, {"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4]}])
+def test_resume_continues_identically(tmp_path, extra):
+    whole = train(config(tmp_path / "whole", **{"run.total_steps": 40, **extra}))
+    train(config(tmp_path / "split", **{"run.total_steps": 20, **extra}))  # "killed" after its checkpoint at 20
+    split = train(config(tmp_path / "split", **{"run.total_steps": 40, **extra}), resume=True)
     a, b = load_checkpoint(whole), load_checkpoint(split)
     assert a["step"] == b["step"] == 40
     for key in a["qnet"]:
         assert torch.equal(a["qnet"][key], b["qnet"][key]), key
+
+
+def _steps(rewards, ends):
+    """One batched step per entry: M = 2 rows, observations numbered by time."""
+    out = []
+    for t, (r, d) in enumerate(zip(rewards, ends)):
+        done = torch.tensor(d)[:, None]
+        out.append(TensorDict({"observation": torch.full((2, 1), float(t)), "action": torch.zeros(2, dtype=torch.long),
+                               "next": TensorDict({"observation": torch.full((2, 1), float(t + 1)), "reward": torch.tensor(r)[:, None],
+                                                   "done": done, "terminated": done.clone()}, batch_size=(2,))}, batch_size=(2,)))
+    return out
+
+
+def test_n_step_window_sums_rewards_up_to_the_episode_end():
+    window = NStepWindow(3, gamma=0.5)
+    steps = _steps([[1.0, 1.0], [2.0, 2.0], [4.0, 4.0]], [[False, False], [False, True], [False, False]])
+    assert window.push(steps[0]) is None and window.push(steps[1]) is None
+    out = window.push(steps[2])  # the transitions from t = 0
+    assert out["next", "reward"].flatten().tolist() == [1 + 0.5 * 2 + 0.25 * 4, 1 + 0.5 * 2]  # row 1 ended at t = 1
+    assert out["steps_to_next_obs"].flatten().tolist() == [3, 2]
+    assert out["next", "observation"].flatten().tolist() == [3.0, 2.0]
+    assert out["next", "terminated"].flatten().tolist() == [False, True]
+    assert out["observation"].flatten().tolist() == [0.0, 0.0]
+    # the two pending windows (from t = 1 and t = 2) come out cut at the window's end
+    rest = window.flush()
+    assert rest["observation"].flatten().tolist() == [1.0, 1.0, 2.0, 2.0]
+    assert rest["next", "reward"].flatten().tolist() == [2 + 0.5 * 4, 2.0, 4.0, 4.0]
+    assert rest["steps_to_next_obs"].flatten().tolist() == [2, 1, 1, 1]
+    assert window.flush() is None
+    one = NStepWindow(1, gamma=0.5).push(steps[1])  # n = 1: the step itself
+    assert one["next", "reward"].flatten().tolist() == [2.0, 2.0] and one["steps_to_next_obs"].flatten().tolist() == [1, 1]
 
 
 def test_bad_checkpoints_give_one_line(tmp_path):
@@ -124,6 +158,14 @@ def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path):
     video = tmp_path / "v.mp4"
     assert main(["render", "--policy", str(checkpoint), "--steps", "2", "--width", "64", "--height", "48", "--out", str(video), "--no-progress"]) == 0
     assert video.stat().st_size > 0
+    # the exported policy alone: smaller, and it acts exactly as the training checkpoint does
+    small = tmp_path / "policy.pt"
+    assert main(["export", str(checkpoint), str(small)]) == 0
+    assert small.stat().st_size < checkpoint.stat().st_size / 5
+    view = type("View", (), {"observation": {k: np.random.default_rng(0).random((4, *v), dtype=np.float32) for k, v in
+                                             {"belief": (25, 25), "position": (25, 25), "cooperation": (16, 16), "heading": (2,), "ego": (4, 25, 25)}.items()}})()
+    assert np.array_equal(load_policy(small).act(view), policy.act(view))
+    assert main(["export", str(tmp_path / "none.pt"), str(tmp_path / "x.pt")]) == 2
 
 
 DDPG_TINY = {
@@ -159,7 +201,7 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path):
     for key in state["actor"]:
         assert torch.equal(state["actor"][key], b["actor"][key]), key
     policy = load_policy(whole)
-    view = type("View", (), {"observation": {"belief": np.random.rand(4, 25, 25).astype(np.float32), "position": np.zeros((4, 25, 25), np.float32), "cooperation": np.zeros((4, 16, 16), np.float32), "heading": np.zeros((4, 2), np.float32)}})()
+    view = type("View", (), {"observation": {"belief": np.random.rand(4, 25, 25).astype(np.float32), "position": np.zeros((4, 25, 25), np.float32), "cooperation": np.zeros((4, 16, 16), np.float32), "heading": np.zeros((4, 2), np.float32), "ego": np.zeros((4, 4, 25, 25), np.float32)}})()
     turns = policy.act(view)
     assert turns.shape == (4,) and np.abs(turns).max() <= policy.max_turn
 
@@ -167,7 +209,7 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path):
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--episodes", "1", "--video-steps", "2", "--workers", "1", "--no-progress",
-                 "run.total_steps=30", "dqn.warmup=40", "run.eval_every=1000", "run.checkpoint_every=30"])
+                 "run.total_steps=30", "dqn.warmup=64", "run.eval_every=1000", "run.checkpoint_every=30"])
     assert code == 0
     printed = capsys.readouterr().out
     assert "| targets | ACSLA-DQN | random | lawnmower | coverage | greedy |" in printed
@@ -186,3 +228,38 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
         main(["train", "dqn", "--no-progress", "--bogus"])
     assert main(["train", "dqn", f"run.out={tmp_path}", "dqn.lr=-1", "--no-progress"]) == 2
     assert "dqn.lr: must be > 0" in capsys.readouterr().err
+
+
+# A small search (16 m x 16 m, 2 AUVs, k_max 150) where random search nearly always runs out of time.
+SMALL = {"region.size": [16.0, 16.0], "region.cells": [16, 16], "team.num_auvs": 2, "team.start.centre": [5.0, 5.0],
+         "episode.k_max": 150, "fusion.mode": "exact_once", "reward.credit": "own", "reward.beta_eta": 1.0, "observation.ego_cells": 17}
+
+
+def test_short_seeded_training_beats_random_search(tmp_path):
+    """About a minute of DQN (1,200 env steps x 2 scenarios) must beat random search on the same
+    8 unseen episodes: the team-map entropy after 50 steps at most 75% of random's, and a mean
+    search time at most 95% of random's at no lower accuracy. (Measured when written: entropy 9.1
+    against 18.0 nats, search time 133.5 against 149.3 steps; the greedy planner: 5.4 and 91.9.)"""
+    from acsla.evaluate import play
+    from acsla.policies import make_policy
+    from acsla.task import make_env
+
+    cfg = build(DQNConfig, {
+        "seed": 0, "env": {"num_envs": 2, "num_actions": 5, "overrides": SMALL},
+        "sasf": {"sync_every": 100, "train_on": "team"},
+        "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 64, "ego_channels": [8, 16]},
+        "dqn": {"gamma": 0.95, "lr": 1e-3, "buffer": 5000, "batch": 32, "epsilon_steps": 600, "epsilon_end": 0.05, "target_update": 200, "warmup": 100, "n_step": 3},
+        "run": {"total_steps": 1200, "log_every": 100, "eval_every": 10**6, "checkpoint_every": 1200, "out": str(tmp_path), "eval_episodes": 1},
+    })
+    learned = load_policy(train(cfg))
+    env = make_env("paper", **SMALL)
+    figures = {}
+    for name in ("learned", "random"):
+        rows, entropy = [], []
+        for seed in range(500, 508):
+            rows.append(play(env, learned if name == "learned" else make_policy("random", np.random.default_rng(seed)), seed))
+            entropy.append(env.task.metrics.entropy[min(50, len(env.task.metrics.entropy) - 1)])
+        figures[name] = (np.mean(entropy), np.mean([r["search_time"] for r in rows]), np.mean([r["accuracy"] for r in rows]))
+    (h, t, acc), (h_random, t_random, acc_random) = figures["learned"], figures["random"]
+    assert h <= 0.75 * h_random, figures
+    assert t <= 0.95 * t_random and acc >= acc_random, figures

@@ -4,7 +4,7 @@
 
 One shared tanh actor and its critic. The learner AUV acts with the live actor plus annealed
 Gaussian exploration noise (clipped after the noise) and only its transitions fill the replay
-buffer; the other AUVs act with a frozen copy of the actor refreshed every `sasf.sync_every` env
+buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act with a frozen copy of the actor refreshed every `sasf.sync_every` env
 steps. Targets follow by soft updates. Checkpoints and restarts as in train/dqn.py, so a resumed
 run continues exactly.
 """
@@ -20,7 +20,9 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import Experience, MetricsWindow, baseline_comparison, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
-from acsla.learning.sasf import SASFActors, agent_observations, learner_transitions
+from acsla.learning.networks import InputShapes
+from acsla.learning.nstep import NStepWindow
+from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.torchrl_env import make_torchrl_env
 
 
@@ -31,10 +33,10 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     checkpoint = out / "checkpoint.pt"
 
     # --- environment, networks, loss, replay ---------------------------------------------------
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", **cfg.env.overrides)
-    nx, ny = env.scenario.region.cells
-    coop = env.tasks[0].observer.cooperation_shape
-    actor, critic = make_actor_critic((ny, nx), coop, cfg.net)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", threads=cfg.env.threads, **cfg.env.overrides)
+    shapes = InputShapes.of(env.tasks[0])
+    actor, critic = make_actor_critic(shapes, cfg.net)
+    trainers = training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)
     actors = SASFActors(actor, cfg.sasf.learner)
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
@@ -53,13 +55,16 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     td = restart_envs(env, cfg.seed + step)
 
     # --- SASF training loop ----------------------------------------------------------------------
+    nstep = NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma)
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="ddpg", unit="step", disable=not progress)
     window = MetricsWindow(logger, cfg.sasf.learner)
     while step < cfg.run.total_steps:
         sigma = noise_at(step, cfg.ddpg)
         td.set(("agents", "action"), actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, experience.generator))
         stepped, td = env.step_and_maybe_reset(td)
-        replay.extend(learner_transitions(stepped, cfg.sasf.learner))
+        ready = nstep.push(agent_transitions(stepped, trainers))
+        if ready is not None:
+            replay.extend(ready)
         step += 1
 
         if len(replay) >= cfg.ddpg.warmup:
@@ -89,12 +94,15 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
                 logger.log_scalar(f"eval/{name}", value, step=step)
             actor.train()
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
+            pending = nstep.flush()  # the episodes restart below: cut the pending windows there
+            if pending is not None:
+                replay.extend(pending)
             save_checkpoint(checkpoint, {
                 "algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates,
                 "loss": loss.state_dict(), "actor": actor.state_dict(),
                 "actor_optimizer": actor_opt.state_dict(), "critic_optimizer": critic_opt.state_dict(),
                 **experience.state_dict(),
-                "max_turn": env.scenario.team.max_turn, "map_shape": [ny, nx], "coop_shape": list(coop),
+                "max_turn": env.scenario.team.max_turn, **shapes.to_dict(),
             })
             td = restart_envs(env, cfg.seed + step)
         bar.update(1)

@@ -5,14 +5,17 @@ env:
   scenario: paper
   overrides: {}          # scenario fields, e.g. {"episode.k_max": 300, "fusion.mode": exact_once}
   num_envs: 4            # scenarios batched inside the TorchRL env
+  threads: 1             # threads stepping their physics (2 uses both cores)
 sasf:
   learner: 0             # the AUV whose transitions train the policy
+  train_on: learner      # learner (the paper) or team: every AUV's transitions fill the replay
   sync_every: 500        # env steps between refreshes of the others' frozen copy (K)
   others_noise: 0.0
 net:
   map_channels: [16, 32, 32]
   coop_channels: [8, 16]
   hidden: 256
+  ego_channels: []       # beyond the paper: conv widths of an egocentric branch, e.g. [16, 32, 32]
 ddpg:
   gamma: 0.99
   actor_lr: 2.5e-5
@@ -25,6 +28,7 @@ ddpg:
   noise_steps: 5000
   warmup: 200
   updates_per_step: 1
+  n_step: 1              # rewards summed per transition (1: one-step targets)
 run:
   total_steps: 20000
   log_every: 100

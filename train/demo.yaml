@@ -1,37 +1,43 @@
-# The README's main job: a short DQN run that fits in minutes on 2 CPU cores (acsla demo).
-# A smaller search (k_max 300, exact-once sharing so episodes can end) and a smaller network.
+# The README's main job (acsla demo): a DQN run that fits in about ten minutes on 2 CPU cores.
+# A smaller search (k_max 300, exact-once sharing so that episodes end), and the changes beyond the
+# paper that make short training work (docs/learning.md): the egocentric view, 5-step targets,
+# every AUV's transitions in the replay, own-scan credit for r_s, and beta_eta = 1.
 seed: 0
 env:
   scenario: paper
-  overrides: {"episode.k_max": 300, "fusion.mode": exact_once}
+  overrides: {"episode.k_max": 300, "fusion.mode": exact_once, "reward.credit": own, "reward.beta_eta": 1.0}
   num_envs: 4
   num_actions: 7
+  threads: 2
 sasf:
   learner: 0
   sync_every: 250
   others_epsilon: 0.0
+  train_on: team
 net:
   map_channels: [8, 16, 16]
   coop_channels: [8]
   hidden: 128
+  ego_channels: [16, 32, 32]
 dqn:
   gamma: 0.97
   lr: 2.5e-4
-  buffer: 10000
-  batch: 40
+  buffer: 40000
+  batch: 64
   epsilon_start: 1.0
-  epsilon_end: 0.2
-  epsilon_steps: 1500
-  target_update: 250
+  epsilon_end: 0.05
+  epsilon_steps: 4000
+  target_update: 1000
   double: true
-  warmup: 200
+  warmup: 1000
   updates_per_step: 1
+  n_step: 5
 run:
-  total_steps: 2500
+  total_steps: 6000
   log_every: 50
-  eval_every: 1250
+  eval_every: 3000
   eval_episodes: 2
   eval_baselines: [lawnmower, greedy]
-  checkpoint_every: 500
+  checkpoint_every: 1000
   out: runs/demo/train
   logger: csv

@@ -3,8 +3,8 @@
     acsla train dqn --config train/dqn.yaml key=value ... [--resume]
 
 One shared dueling Q-network. The learner AUV acts ε-greedily with the live network and only its
-transitions fill the replay buffer; the other AUVs act with a frozen copy refreshed every
-`sasf.sync_every` env steps. Every `run.checkpoint_every` steps the run saves a checkpoint and
+transitions fill the replay buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act
+with a frozen copy refreshed every `sasf.sync_every` env steps. Every `run.checkpoint_every` steps the run saves a checkpoint and
 restarts its batched scenarios from seeds named by the step, so a killed run resumed from that
 checkpoint continues exactly as if it had not stopped.
 """
@@ -20,7 +20,9 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import Experience, MetricsWindow, baseline_comparison, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, epsilon_at, make_loss, make_qnet
-from acsla.learning.sasf import SASFActors, agent_observations, learner_transitions
+from acsla.learning.networks import InputShapes
+from acsla.learning.nstep import NStepWindow
+from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.torchrl_env import make_torchrl_env
 
 
@@ -31,9 +33,10 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     checkpoint = out / "checkpoint.pt"
 
     # --- environment, networks, loss, replay ---------------------------------------------------
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete", num_actions=cfg.env.num_actions, **cfg.env.overrides)
-    nx, ny = env.scenario.region.cells
-    qnet = make_qnet((ny, nx), env.tasks[0].observer.cooperation_shape, cfg.env.num_actions, cfg.net)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete", num_actions=cfg.env.num_actions, threads=cfg.env.threads, **cfg.env.overrides)
+    shapes = InputShapes.of(env.tasks[0])
+    qnet = make_qnet(shapes, cfg.env.num_actions, cfg.net)
+    trainers = training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)
     actors = SASFActors(qnet, cfg.sasf.learner)
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
@@ -51,6 +54,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     td = restart_envs(env, cfg.seed + step)
 
     # --- SASF training loop ----------------------------------------------------------------------
+    nstep = NStepWindow(cfg.dqn.n_step, cfg.dqn.gamma)
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="dqn", unit="step", disable=not progress)
     window = MetricsWindow(logger, cfg.sasf.learner)
     while step < cfg.run.total_steps:
@@ -58,7 +62,9 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         action = actors.act_discrete(agent_observations(td), epsilon, cfg.sasf.others_epsilon, experience.generator)
         td.set(("agents", "action"), action)
         stepped, td = env.step_and_maybe_reset(td)
-        replay.extend(learner_transitions(stepped, cfg.sasf.learner))
+        ready = nstep.push(agent_transitions(stepped, trainers))
+        if ready is not None:
+            replay.extend(ready)
         step += 1
 
         if len(replay) >= cfg.dqn.warmup:
@@ -83,11 +89,14 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
                 logger.log_scalar(f"eval/{name}", value, step=step)
             qnet.train()
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
+            pending = nstep.flush()  # the episodes restart below: cut the pending windows there
+            if pending is not None:
+                replay.extend(pending)
             save_checkpoint(checkpoint, {
                 "algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates,
                 "loss": loss.state_dict(), "qnet": qnet.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter,
                 **experience.state_dict(),
-                "turns": torch.as_tensor(env.turns), "map_shape": [ny, nx], "coop_shape": list(env.tasks[0].observer.cooperation_shape),
+                "turns": torch.as_tensor(env.turns), **shapes.to_dict(),
             })
             td = restart_envs(env, cfg.seed + step)
         bar.update(1)

@@ -41,3 +41,15 @@ def load_checkpoint(path: str | Path, algorithm: str | None = None) -> dict[str,
     if algorithm is not None and data.get("algorithm") != algorithm:
         raise CheckpointError(f"checkpoint {path}: holds a {data.get('algorithm')} run, not {algorithm}")
     return data
+
+
+# What a trained policy needs (acsla.learning.common.load_policy), without the replay buffer and
+# optimisers that make a training checkpoint large.
+POLICY_KEYS = ("algorithm", "config", "step", "updates", "qnet", "actor", "turns", "max_turn", "map_shape", "coop_shape", "ego_shape")
+
+
+def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
+    """A small checkpoint holding only the trained policy; it loads wherever the full one does."""
+    state = load_checkpoint(checkpoint)
+    save_checkpoint(out, {k: state[k] for k in POLICY_KEYS if k in state})
+    return Path(out)

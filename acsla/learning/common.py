@@ -10,6 +10,7 @@ import torch
 
 from acsla.learning.checkpoint import load_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
+from acsla.learning.networks import InputShapes
 from acsla.metrics import team_entropy as map_entropy
 from acsla.metrics import team_map
 
@@ -117,13 +118,13 @@ def load_policy(path: str | Path):
 
         net = NetSettings(**config["net"])
         turns = state["turns"].numpy()
-        qnet = make_qnet(tuple(state["map_shape"]), tuple(state["coop_shape"]), len(turns), net)
+        qnet = make_qnet(InputShapes.from_dict(state), len(turns), net)
         qnet.load_state_dict(state["qnet"])
         return DQNPolicy(qnet, turns, name="ACSLA-DQN")
     if state["algorithm"] == "ddpg":
         from acsla.learning.ddpg import DDPGPolicy, make_actor_critic
 
-        actor, _ = make_actor_critic(tuple(state["map_shape"]), tuple(state["coop_shape"]), NetSettings(**config["net"]))
+        actor, _ = make_actor_critic(InputShapes.from_dict(state), NetSettings(**config["net"]))
         actor.load_state_dict(state["actor"])
         return DDPGPolicy(actor, float(state["max_turn"]), name="ACSLA-DDPG")
     raise ValueError(f"checkpoint {path}: no policy loader for algorithm {state['algorithm']!r}")

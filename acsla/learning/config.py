@@ -16,10 +16,12 @@ class EnvConfig:
     overrides: dict[str, Any] = field(default_factory=dict)  # scenario fields, e.g. {"episode.k_max": 300}
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
+    threads: int = 1  # threads stepping the batched scenarios' physics (MuJoCo releases the GIL)
 
     def check(self, prefix: str) -> None:
         if self.num_envs < 1 or self.num_actions < 2:
             raise ConfigError(f"{prefix}.num_envs" if self.num_envs < 1 else f"{prefix}.num_actions", "num_envs must be >= 1 and num_actions >= 2")
+        _positive(prefix, threads=self.threads)
 
 
 @dataclass(frozen=True)
@@ -28,9 +30,12 @@ class SASFConfig:
     sync_every: int = 500  # env steps between refreshes of the other AUVs' frozen copy (K)
     others_epsilon: float = 0.0  # DQN: exploration of the AUVs that act with the frozen copy
     others_noise: float = 0.0  # DDPG: exploration noise σ of the AUVs that act with the frozen copy
+    train_on: str = "learner"  # whose transitions train: learner (the paper) or team (every AUV's)
 
     def check(self, prefix: str) -> None:
         _positive(prefix, sync_every=self.sync_every)
+        if self.train_on not in ("learner", "team"):
+            raise ConfigError(f"{prefix}.train_on", f"must be learner or team, got {self.train_on!r}")
         if not 0 <= self.others_epsilon <= 1 or self.learner < 0 or self.others_noise < 0:
             raise ConfigError(f"{prefix}.others_epsilon" if self.learner >= 0 else f"{prefix}.learner", "others_epsilon must be in [0, 1], others_noise >= 0 and learner >= 0")
 
@@ -40,10 +45,13 @@ class NetSettings:
     map_channels: list[int] = field(default_factory=lambda: [16, 32, 32])
     coop_channels: list[int] = field(default_factory=lambda: [8, 16])
     hidden: int = 256
+    ego_channels: list[int] = field(default_factory=list)  # the egocentric branch (beyond the paper); [] = none
 
     def check(self, prefix: str) -> None:
         if not self.map_channels or not self.coop_channels or min(self.map_channels + self.coop_channels) < 1:
             raise ConfigError(f"{prefix}.map_channels", "conv widths must be non-empty lists of positive integers")
+        if self.ego_channels and min(self.ego_channels) < 1:
+            raise ConfigError(f"{prefix}.ego_channels", "conv widths must be positive integers ([] for no egocentric branch)")
         _positive(prefix, hidden=self.hidden)
 
 
@@ -60,9 +68,10 @@ class DQNSettings:
     double: bool = True
     warmup: int = 200  # transitions before the first update
     updates_per_step: int = 1  # gradient updates per env step
+    n_step: int = 1  # rewards summed per transition (1: the paper's one-step DQN)
 
     def check(self, prefix: str) -> None:
-        _positive(prefix, lr=self.lr, buffer=self.buffer, batch=self.batch, epsilon_steps=self.epsilon_steps, target_update=self.target_update, updates_per_step=self.updates_per_step)
+        _positive(prefix, lr=self.lr, buffer=self.buffer, batch=self.batch, epsilon_steps=self.epsilon_steps, target_update=self.target_update, updates_per_step=self.updates_per_step, n_step=self.n_step)
         if not 0 < self.gamma <= 1:
             raise ConfigError(f"{prefix}.gamma", f"must be in (0, 1], got {self.gamma}")
         for name in ("epsilon_start", "epsilon_end"):
@@ -112,9 +121,10 @@ class DDPGSettings:
     noise_steps: int = 5000
     warmup: int = 200
     updates_per_step: int = 1
+    n_step: int = 1  # rewards summed per transition (1: one-step targets)
 
     def check(self, prefix: str) -> None:
-        _positive(prefix, actor_lr=self.actor_lr, critic_lr=self.critic_lr, buffer=self.buffer, batch=self.batch, tau=self.tau, noise_steps=self.noise_steps, updates_per_step=self.updates_per_step)
+        _positive(prefix, actor_lr=self.actor_lr, critic_lr=self.critic_lr, buffer=self.buffer, batch=self.batch, tau=self.tau, noise_steps=self.noise_steps, updates_per_step=self.updates_per_step, n_step=self.n_step)
         if not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise ConfigError(f"{prefix}.gamma" if not 0 < self.gamma <= 1 else f"{prefix}.tau", "must be in (0, 1]")
         if self.noise_start < 0 or self.noise_end < 0:

@@ -10,11 +10,11 @@ from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from acsla.learning.config import DDPGSettings, NetSettings
 from acsla.learning.dqn import net_config
-from acsla.learning.networks import OBS_KEYS, Actor, Critic
+from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes
 
 
-def make_actor_critic(map_shape, coop_shape, net: NetSettings) -> tuple[Actor, Critic]:
-    return Actor(map_shape, coop_shape, net_config(net)), Critic(map_shape, coop_shape, net_config(net))
+def make_actor_critic(shapes: InputShapes, net: NetSettings) -> tuple[Actor, Critic]:
+    return Actor(shapes, net_config(net)), Critic(shapes, net_config(net))
 
 
 def make_loss(actor: Actor, critic: Critic, cfg: DDPGSettings) -> tuple[DDPGLoss, SoftUpdate]:

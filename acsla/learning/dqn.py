@@ -10,15 +10,15 @@ from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from acsla.learning.config import DQNSettings, NetSettings
-from acsla.learning.networks import OBS_KEYS, DuelingQNet, NetConfig
+from acsla.learning.networks import OBS_KEYS, DuelingQNet, InputShapes, NetConfig
 
 
 def net_config(net: NetSettings) -> NetConfig:
-    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden)
+    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden, tuple(net.ego_channels))
 
 
-def make_qnet(map_shape, coop_shape, num_actions: int, net: NetSettings) -> DuelingQNet:
-    return DuelingQNet(map_shape, coop_shape, num_actions, net_config(net))
+def make_qnet(shapes: InputShapes, num_actions: int, net: NetSettings) -> DuelingQNet:
+    return DuelingQNet(shapes, num_actions, net_config(net))
 
 
 def make_loss(qnet: DuelingQNet, num_actions: int, cfg: DQNSettings) -> tuple[DQNLoss, HardUpdate]:

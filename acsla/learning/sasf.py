@@ -61,24 +61,43 @@ class SASFActors:
         return (mu + scale * torch.randn(mu.shape, generator=generator)).clamp(-1.0, 1.0)
 
 
-def learner_transitions(td: TensorDictBase, learner: int) -> TensorDict:
-    """The learner AUV's transitions from one batched env step (a TensorDict of batch [B])."""
-    b = td.batch_size[0]
-    obs = {k: v[:, learner] for k, v in agent_observations(td).items()}
-    nxt = {k: v[:, learner] for k, v in agent_observations(td, ("next", "agents", "observation")).items()}
+TRAIN_ON = ("learner", "team")
+
+
+def training_agents(train_on: str, learner: int, num_auvs: int) -> list[int]:
+    """Whose transitions fill the replay buffer: the learner's (SASF as the paper has it) or, beyond
+    the paper, every AUV's. Q-learning and DDPG are off-policy, so the frozen copy's transitions
+    are valid data; they are N times as many per env step."""
+    return [learner] if train_on == "learner" else list(range(num_auvs))
+
+
+def agent_transitions(td: TensorDictBase, agents: int | list[int]) -> TensorDict:
+    """The transitions of the given AUVs from one batched env step (a TensorDict of batch
+    [B * len(agents)], scenario-major)."""
+    agents = [agents] if isinstance(agents, int) else list(agents)
+    b, m = td.batch_size[0], len(agents)
+
+    def pick(v: torch.Tensor) -> torch.Tensor:
+        return v[:, agents].reshape(b * m, *v.shape[2:])
+
+    def flag(key: tuple) -> torch.Tensor:  # the team shares its flags
+        return td.get(key).repeat_interleave(m, dim=0)
+
+    obs = {k: pick(v) for k, v in agent_observations(td).items()}
+    nxt = {k: pick(v) for k, v in agent_observations(td, ("next", "agents", "observation")).items()}
     return TensorDict(
         {
-            "observation": TensorDict(obs, batch_size=(b,)),
-            "action": td.get(("agents", "action"))[:, learner],
+            "observation": TensorDict(obs, batch_size=(b * m,)),
+            "action": pick(td.get(("agents", "action"))),
             "next": TensorDict(
                 {
-                    "observation": TensorDict(nxt, batch_size=(b,)),
-                    "reward": td.get(("next", "agents", "reward"))[:, learner],
-                    "done": td.get(("next", "done")),
-                    "terminated": td.get(("next", "terminated")),
+                    "observation": TensorDict(nxt, batch_size=(b * m,)),
+                    "reward": pick(td.get(("next", "agents", "reward"))),
+                    "done": flag(("next", "done")),
+                    "terminated": flag(("next", "terminated")),
                 },
-                batch_size=(b,),
+                batch_size=(b * m,),
             ),
         },
-        batch_size=(b,),
+        batch_size=(b * m,),
     )

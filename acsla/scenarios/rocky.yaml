@@ -79,9 +79,13 @@ reward:
   k1: 200
   k2: 400
   beta_eta: 0.5
+  collision_floor: 0.5       # m; closer pairs count as this close in 1/d^2
+  credit: team               # r_s from the fused map (team) or from the AUV's own scan (own)
 observation:
   position_sigma: 1.0
   neighbour_sigma: 1.0
+  ego_cells: 25              # egocentric view (beyond the paper): 25 x 25 cells
+  ego_resolution: 2.0        # m per view cell
 planners:
   separation_radius: 3.0
   separation_gain: 2.0
