@@ -230,36 +230,33 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     assert "dqn.lr: must be > 0" in capsys.readouterr().err
 
 
-# A small search (16 m x 16 m, 2 AUVs, k_max 150) where random search nearly always runs out of time.
-SMALL = {"region.size": [16.0, 16.0], "region.cells": [16, 16], "team.num_auvs": 2, "team.start.centre": [5.0, 5.0],
-         "episode.k_max": 150, "fusion.mode": "exact_once", "reward.credit": "own", "reward.beta_eta": 1.0, "observation.ego_cells": 17}
+def small_search(policy, scenario) -> tuple[float, float, float]:
+    """Mean team-map entropy after 50 steps, search time and accuracy over 8 unseen episodes."""
+    from acsla.evaluate import play
+    from acsla.task import make_env
+
+    env = make_env(scenario)
+    rows, entropy = [], []
+    for seed in range(500, 508):
+        rows.append(play(env, policy(seed), seed))
+        entropy.append(env.task.metrics.entropy[min(50, len(env.task.metrics.entropy) - 1)])
+    return float(np.mean(entropy)), float(np.mean([r["search_time"] for r in rows])), float(np.mean([r["accuracy"] for r in rows]))
 
 
 def test_short_seeded_training_beats_random_search(tmp_path):
-    """About a minute of DQN (1,200 env steps x 2 scenarios) must beat random search on the same
-    8 unseen episodes: the team-map entropy after 50 steps at most 75% of random's, and a mean
-    search time at most 95% of random's at no lower accuracy. (Measured when written: entropy 9.1
-    against 18.0 nats, search time 133.5 against 149.3 steps; the greedy planner: 5.4 and 91.9.)"""
-    from acsla.evaluate import play
+    """About a minute of DQN (train/small.yaml: 1,200 env steps x 2 scenarios of the small
+    search) must beat random search on the same 8 unseen episodes: the team-map entropy after 50
+    steps at most 75% of random's, and a mean search time at most 95% of random's at no lower
+    accuracy. (Measured when written: entropy 9.1 against 18.0 nats, search time 133.5 against
+    149.3 steps; the greedy planner: 5.4 and 91.9.)"""
+    from acsla import paths
+    from acsla.learning.config import load_config
     from acsla.policies import make_policy
-    from acsla.task import make_env
 
-    cfg = build(DQNConfig, {
-        "seed": 0, "env": {"num_envs": 2, "num_actions": 5, "overrides": SMALL},
-        "sasf": {"sync_every": 100, "train_on": "team"},
-        "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 64, "ego_channels": [8, 16]},
-        "dqn": {"gamma": 0.95, "lr": 1e-3, "buffer": 5000, "batch": 32, "epsilon_steps": 600, "epsilon_end": 0.05, "target_update": 200, "warmup": 100, "n_step": 3},
-        "run": {"total_steps": 1200, "log_every": 100, "eval_every": 10**6, "checkpoint_every": 1200, "out": str(tmp_path), "eval_episodes": 1},
-    })
+    cfg = load_config(DQNConfig, paths.ROOT / "train" / "small.yaml", {"run.out": str(tmp_path)})
     learned = load_policy(train(cfg))
-    env = make_env("paper", **SMALL)
-    figures = {}
-    for name in ("learned", "random"):
-        rows, entropy = [], []
-        for seed in range(500, 508):
-            rows.append(play(env, learned if name == "learned" else make_policy("random", np.random.default_rng(seed)), seed))
-            entropy.append(env.task.metrics.entropy[min(50, len(env.task.metrics.entropy) - 1)])
-        figures[name] = (np.mean(entropy), np.mean([r["search_time"] for r in rows]), np.mean([r["accuracy"] for r in rows]))
-    (h, t, acc), (h_random, t_random, acc_random) = figures["learned"], figures["random"]
+    h, t, acc = small_search(lambda seed: learned, cfg.env.scenario)
+    h_random, t_random, acc_random = small_search(lambda seed: make_policy("random", np.random.default_rng(seed)), cfg.env.scenario)
+    figures = {"learned": (h, t, acc), "random": (h_random, t_random, acc_random)}
     assert h <= 0.75 * h_random, figures
     assert t <= 0.95 * t_random and acc >= acc_random, figures
