@@ -172,7 +172,7 @@ DDPG_TINY = {
     "seed": 4,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
     "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
-    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50},
+    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }

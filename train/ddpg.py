@@ -20,7 +20,7 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import Experience, MetricsWindow, baseline_comparison, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
-from acsla.learning.networks import InputShapes
+from acsla.learning.networks import OBS_KEYS, InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.torchrl_env import make_torchrl_env
@@ -69,8 +69,11 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
 
         if len(replay) >= cfg.ddpg.warmup:
             for _ in range(cfg.ddpg.updates_per_step):
-                losses = loss(replay.sample())
+                batch = replay.sample()
+                losses = loss(batch)
                 total = losses["loss_actor"] + losses["loss_value"]  # one backward for both
+                if cfg.ddpg.saturation_penalty > 0:
+                    total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**{k: batch.get(("observation", k)) for k in OBS_KEYS}).pow(2).mean()
                 actor_opt.zero_grad()
                 critic_opt.zero_grad()
                 total.backward()

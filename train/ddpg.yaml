@@ -29,6 +29,7 @@ ddpg:
   warmup: 200
   updates_per_step: 1
   n_step: 1              # rewards summed per transition (1: one-step targets)
+  saturation_penalty: 0.01  # keeps the actor out of tanh's flat ends (beyond the paper)
 run:
   total_steps: 20000
   log_every: 100

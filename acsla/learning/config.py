@@ -122,8 +122,14 @@ class DDPGSettings:
     warmup: int = 200
     updates_per_step: int = 1
     n_step: int = 1  # rewards summed per transition (1: one-step targets)
+    # Weight of mean(pre-tanh action²) in the actor's loss: without it the critic's gradient drives
+    # the actor into tanh's flat ends, where it turns at θ_max for ever (measured: every AUV
+    # circling after 5,000 steps).
+    saturation_penalty: float = 0.0
 
     def check(self, prefix: str) -> None:
+        if self.saturation_penalty < 0:
+            raise ConfigError(f"{prefix}.saturation_penalty", f"must be >= 0, got {self.saturation_penalty}")
         _positive(prefix, actor_lr=self.actor_lr, critic_lr=self.critic_lr, buffer=self.buffer, batch=self.batch, tau=self.tau, noise_steps=self.noise_steps, updates_per_step=self.updates_per_step, n_step=self.n_step)
         if not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise ConfigError(f"{prefix}.gamma" if not 0 < self.gamma <= 1 else f"{prefix}.tau", "must be in (0, 1]")

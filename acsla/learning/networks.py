@@ -99,10 +99,14 @@ class Actor(nn.Module):
     def __init__(self, shapes: InputShapes, cfg: NetConfig):
         super().__init__()
         self.encoder = StateEncoder(shapes, cfg)
-        self.head = nn.Sequential(nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, 1), nn.Tanh())
+        self.head = nn.Sequential(nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, 1))
+
+    def pre_activation(self, belief, position, cooperation, heading, ego) -> torch.Tensor:
+        """The action before tanh (training penalises its size so the actor cannot saturate)."""
+        return self.head(self.encoder(belief, position, cooperation, heading, ego))
 
     def forward(self, belief, position, cooperation, heading, ego) -> torch.Tensor:
-        return self.head(self.encoder(belief, position, cooperation, heading, ego))
+        return torch.tanh(self.pre_activation(belief, position, cooperation, heading, ego))
 
 
 class Critic(nn.Module):
