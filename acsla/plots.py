@@ -56,3 +56,36 @@ def team_map_plot(maps: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, ce
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def training_curves(runs: dict[str, Path], path: Path) -> None:
+    """From TorchRL CSV logs (<run>/<algorithm>/scalars/*.csv): the periodic evaluation's search
+    time against the baselines', the team-map entropy of the training scenarios, and the learner's
+    uncertainty reward."""
+
+    def series(scalars: Path, name: str) -> np.ndarray:
+        f = scalars / f"{name}.csv"
+        return np.loadtxt(f, delimiter=",", ndmin=2) if f.exists() else np.zeros((0, 2))
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+    baselines_drawn: set[str] = set()
+    for label, scalars in runs.items():
+        s = series(scalars, "eval/learned/search_time")
+        axes[0].plot(s[:, 0], s[:, 1], "o-", label=label)
+        for baseline in sorted(p.name for p in (scalars / "eval").iterdir() if p.name != "learned") if (scalars / "eval").exists() else []:
+            if baseline not in baselines_drawn:
+                b = series(scalars, f"eval/{baseline}/search_time")
+                axes[0].plot(b[:, 0], b[:, 1], "--", color="grey", lw=1)
+                axes[0].annotate(baseline, (b[-1, 0], b[-1, 1]), fontsize=8, color="grey")
+                baselines_drawn.add(baseline)
+        for ax, name in ((axes[1], "team_entropy"), (axes[2], "reward/uncertainty")):
+            v = series(scalars, name)
+            ax.plot(v[:, 0], v[:, 1], lw=1, label=label)
+    for ax, title in zip(axes, ("evaluation: mean search time (steps)", "team-map entropy while training (nats)", "learner's r_s per step")):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("env step")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

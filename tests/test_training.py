@@ -230,6 +230,31 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     assert "dqn.lr: must be > 0" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("changes, message", [
+    ({"sasf.train_on": "all"}, "sasf.train_on: must be one of learner, team"),
+    ({"net.ego_channels": [8, 0]}, "net.ego_channels: conv widths must be positive"),
+    ({"dqn.n_step": 0}, "dqn.n_step: must be > 0"),
+    ({"env.threads": 0}, "env.threads: must be > 0"),
+])
+def test_bad_training_config_gives_one_line(changes, message):
+    from acsla import paths
+    from acsla.config import ConfigError
+    from acsla.learning.config import load_config
+
+    with pytest.raises(ConfigError) as err:
+        load_config(DQNConfig, paths.ROOT / "train" / "dqn.yaml", changes)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_bad_ddpg_penalty_gives_one_line():
+    from acsla import paths
+    from acsla.config import ConfigError
+    from acsla.learning.config import DDPGConfig, load_config
+
+    with pytest.raises(ConfigError, match=r"^ddpg.saturation_penalty: must be >= 0"):
+        load_config(DDPGConfig, paths.ROOT / "train" / "ddpg.yaml", {"ddpg.saturation_penalty": -0.1})
+
+
 def small_search(policy, scenario) -> tuple[float, float, float]:
     """Mean team-map entropy after 50 steps, search time and accuracy over 8 unseen episodes."""
     from acsla.evaluate import play

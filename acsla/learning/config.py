@@ -8,6 +8,7 @@ from typing import Any
 from acsla.config import ConfigError, apply_overrides, build, read_yaml, require_positive
 
 _positive = require_positive
+TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see learning/sasf.py)
 
 
 @dataclass(frozen=True)
@@ -34,8 +35,8 @@ class SASFConfig:
 
     def check(self, prefix: str) -> None:
         _positive(prefix, sync_every=self.sync_every)
-        if self.train_on not in ("learner", "team"):
-            raise ConfigError(f"{prefix}.train_on", f"must be learner or team, got {self.train_on!r}")
+        if self.train_on not in TRAIN_ON:
+            raise ConfigError(f"{prefix}.train_on", f"must be one of {', '.join(TRAIN_ON)}, got {self.train_on!r}")
         if not 0 <= self.others_epsilon <= 1 or self.learner < 0 or self.others_noise < 0:
             raise ConfigError(f"{prefix}.others_epsilon" if self.learner >= 0 else f"{prefix}.learner", "others_epsilon must be in [0, 1], others_noise >= 0 and learner >= 0")
 

@@ -61,9 +61,6 @@ class SASFActors:
         return (mu + scale * torch.randn(mu.shape, generator=generator)).clamp(-1.0, 1.0)
 
 
-TRAIN_ON = ("learner", "team")
-
-
 def training_agents(train_on: str, learner: int, num_auvs: int) -> list[int]:
     """Whose transitions fill the replay buffer: the learner's (SASF as the paper has it) or, beyond
     the paper, every AUV's. Q-learning and DDPG are off-policy, so the frozen copy's transitions
