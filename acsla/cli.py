@@ -152,10 +152,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     start = time.perf_counter()
     seed = scenario.seed if args.seed is None else args.seed
-    rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress)
+    ran: list[dict] = []
+    rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
     wall = time.perf_counter() - start
     print(report(out, rows, scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed))
-    print(f"wall time {wall:.0f} s for {len(rows)} episodes ({args.workers} workers); results in {out}/")
+    resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
+    print(f"wall time {wall:.0f} s for {len(ran)} episodes ({args.workers} workers){resumed}; results in {out}/")
     return 0
 
 

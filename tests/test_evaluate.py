@@ -26,13 +26,14 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     args = ["evaluate", "--policy", "greedy", "lawnmower", "--targets", "2", "3", "--episodes", "2", "--out", str(out), "--workers", "2", *QUICK]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "| targets | greedy | lawnmower |" in printed
+    assert "| targets | greedy | lawnmower |" in printed and "for 8 episodes (2 workers); results" in printed
     rows = read_rows(out / "episodes.csv")
     assert len(rows) == 8 and {r["seed"] for r in rows} == {0, 1}
     for name in ("table1.md", "details.md", "entropy.png", "final_map.png"):
         assert (out / name).stat().st_size > 0
     # a rerun finds everything done and appends nothing
     assert main(args) == 0
+    assert f"for 0 episodes (2 workers), 8 more were already in {out}" in capsys.readouterr().out
     with (out / "episodes.csv").open() as f:
         assert len(list(csv.DictReader(f))) == 8
 

@@ -41,6 +41,8 @@ def run_variant(job: tuple[str, int, int, str]) -> dict:
     import torch
 
     from acsla import paths
+    from acsla.config import to_dict
+    from acsla.learning.checkpoint import load_checkpoint
     from acsla.learning.common import load_policy
     from acsla.learning.config import DQNConfig, load_config
 
@@ -49,7 +51,9 @@ def run_variant(job: tuple[str, int, int, str]) -> dict:
     overrides = {} if variant == "full" else {f"reward.{TERMS[variant]}": 0.0}
     changes = {"seed": seed, "run.total_steps": steps, "run.checkpoint_every": steps, "dqn.epsilon_steps": steps // 2, "run.out": str(Path(out) / f"{variant}_seed{seed}"), "env.overrides": overrides}
     cfg = load_config(DQNConfig, paths.ROOT / "train" / "small.yaml", changes)
-    checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=False)
+    checkpoint = Path(cfg.run.out) / "checkpoint.pt"
+    if not (checkpoint.exists() and load_checkpoint(checkpoint)["config"] == to_dict(cfg)):  # a rerun reuses finished runs
+        checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=False)
     learned = load_policy(checkpoint)
     return {"variant": variant, "seed": seed, **fly(lambda s: learned)}
 

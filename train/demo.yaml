@@ -26,16 +26,16 @@ dqn:
   batch: 64
   epsilon_start: 1.0
   epsilon_end: 0.05
-  epsilon_steps: 4000
+  epsilon_steps: 3500
   target_update: 1000
   double: true
   warmup: 1000
   updates_per_step: 1
   n_step: 5
 run:
-  total_steps: 6000
+  total_steps: 5000
   log_every: 50
-  eval_every: 3000
+  eval_every: 2500
   eval_episodes: 2
   eval_baselines: [lawnmower, greedy]
   checkpoint_every: 1000
