@@ -1,4 +1,4 @@
-# The README's main job (acsla demo): a DQN run that fits in about ten minutes on 2 CPU cores.
+# The README's main job (acsla demo): a DQN run; the whole demo took 12.5 min on 2 CPU cores here.
 # A smaller search (k_max 300, exact-once sharing so that episodes end), and the changes beyond the
 # paper that make short training work (docs/learning.md): the egocentric view, 5-step targets,
 # every AUV's transitions in the replay, own-scan credit for r_s, and beta_eta = 1.
