@@ -168,6 +168,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     from acsla import paths
     from acsla.evaluate import evaluate, report
+    from acsla.learning.checkpoint import load_checkpoint
     from acsla.learning.common import load_policy
     from acsla.learning.config import DQNConfig, load_config
     from acsla.policies import BASELINES
@@ -181,6 +182,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=not args.no_progress)
     trained = time.perf_counter() - start
     print(f"trained the demo DQN in {trained / 60:.1f} min: {checkpoint}")
+    best = checkpoint.parent / "best.pt"
+    if best.exists():  # the policy of the best periodic evaluation, not necessarily the last one
+        kept = load_checkpoint(best)
+        print(f"evaluating {best}: the networks of step {kept['step']} (evaluation search time {kept['eval_search_time']:.0f})")
+        checkpoint = best
     scenario = load_scenario(cfg.env.scenario, cfg.env.overrides)
     policies = [str(checkpoint), *BASELINES]
     rows = evaluate(scenario, policies, args.targets, [scenario.team.num_auvs], args.episodes, args.seed, out / "eval", workers=args.workers, progress=not args.no_progress)

@@ -124,6 +124,15 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _drop_torn_row(path: Path) -> None:
+    """Cut a last row that a kill left half-written (every complete row ends with a newline)."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        path.write_bytes(data[: data.rfind(b"\n") + 1])
+
+
 def evaluate(
     scenario,
     policies: list[str],
@@ -150,8 +159,11 @@ def evaluate(
     csv_path = out / "episodes.csv"
     curves_dir = out / "curves"
     curves_dir.mkdir(exist_ok=True)
+    _drop_torn_row(csv_path)
     done = {tuple(r[k] for k in KEY) for r in read_rows(csv_path)}
-    jobs = [Job(data, p, t, n, seed + e) for p in policies for t in targets for n in num_auvs for e in range(episodes)]
+    # Episode-major order: a long run stopped at any point leaves every cell with about the same
+    # number of episodes, so its partial table is already fair.
+    jobs = [Job(data, p, t, n, seed + e) for e in range(episodes) for p in policies for t in targets for n in num_auvs]
     todo = [j for j in jobs if j.key not in done]
     fields = [*KEY, "fusion", *METRICS]
     new_file = not csv_path.exists()
@@ -163,12 +175,13 @@ def evaluate(
         for future in tqdm(as_completed(futures), total=len(futures), desc="episodes", disable=not progress):
             job = futures[future]
             result = future.result()
-            writer.writerow(result["row"])
-            f.flush()
+            # Curves first, then the row: a row on file always has its curve.
             name = curve_name(job.policy, job.targets, job.num_auvs, job.seed)
             np.save(curves_dir / f"{name}.npy", result["entropy"])
             if "team_map" in result:
                 np.savez(curves_dir / f"{name}_map.npz", team_map=result["team_map"], targets=result["targets"])
+            writer.writerow(result["row"])
+            f.flush()
             if on_row is not None:
                 on_row(result["row"])
     wanted = {j.key for j in jobs}

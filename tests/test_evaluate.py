@@ -4,7 +4,7 @@ import csv
 import numpy as np
 
 from acsla.cli import main
-from acsla.evaluate import Job, mean_se, read_rows, run_episode, table1
+from acsla.evaluate import Job, evaluate, mean_se, read_rows, run_episode, table1
 from acsla.scenario import load_scenario
 
 QUICK = ["--set", "episode.k_max=20", "--no-progress"]
@@ -36,6 +36,19 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     assert f"for 0 episodes (2 workers), 8 more were already in {out}" in capsys.readouterr().out
     with (out / "episodes.csv").open() as f:
         assert len(list(csv.DictReader(f))) == 8
+    # a kill mid-row leaves a torn last line: the resume cuts it and runs that episode again
+    torn = (out / "episodes.csv").read_bytes()
+    (out / "episodes.csv").write_bytes(torn[:-10])
+    assert main(args) == 0
+    assert f"for 1 episodes (2 workers), 7 more were already in {out}" in capsys.readouterr().out
+    assert (out / "episodes.csv").read_bytes() == torn  # the same seeded episode, the same row
+
+
+def test_jobs_run_episode_major(tmp_path):
+    """A run stopped early leaves the cells balanced: every cell's episode e runs before any e + 1."""
+    order = []
+    evaluate(load_scenario("paper", **{"episode.k_max": 5}), ["random", "greedy"], [2, 3], [4], 2, 0, tmp_path, workers=1, progress=False, on_row=order.append)
+    assert [r["seed"] for r in order] == [0, 0, 0, 0, 1, 1, 1, 1]
 
 
 def test_cli_evaluate_team_sizes_and_bad_input(tmp_path, capsys):

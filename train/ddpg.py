@@ -5,8 +5,8 @@
 One shared tanh actor and its critic. The learner AUV acts with the live actor plus annealed
 Gaussian exploration noise (clipped after the noise) and only its transitions fill the replay
 buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act with a frozen copy of the actor refreshed every `sasf.sync_every` env
-steps. Targets follow by soft updates. Checkpoints and restarts as in train/dqn.py, so a resumed
-run continues exactly.
+steps. Targets follow by soft updates. Checkpoints, restarts and best.pt as in train/dqn.py, so
+a resumed run continues exactly.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import Experience, MetricsWindow, baseline_comparison, make_logger, restart_envs
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
 from acsla.learning.networks import OBS_KEYS, InputShapes
@@ -42,7 +42,12 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors)
     replay = experience.replay
+    evaluation, best = PeriodicEvaluation(env, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
+
+    def policy_state() -> dict:
+        """The entries a trained policy needs: what best.pt and `acsla export` keep."""
+        return {"algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates, "actor": actor.state_dict(), "max_turn": env.scenario.team.max_turn, **shapes.to_dict()}
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="ddpg")
@@ -50,6 +55,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         actor_opt.load_state_dict(state["actor_optimizer"])
         critic_opt.load_state_dict(state["critic_optimizer"])
         experience.load_state_dict(state)
+        best.load_state_dict(state)
         step, updates = state["step"], state["updates"]
     logger = make_logger(cfg.run, "ddpg", to_dict(cfg))
     td = restart_envs(env, cfg.seed + step)
@@ -92,8 +98,9 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
             figures = window.flush(step, noise=sigma, updates=updates, syncs=actors.syncs, replay=len(replay))
             bar.set_postfix(critic=f"{figures.get('loss_value', float('nan')):.3g}", noise=f"{sigma:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
-            learned = DDPGPolicy(actor, env.scenario.team.max_turn)
-            for name, value in baseline_comparison(learned, env, cfg.run, cfg.seed).items():
+            figures = evaluation(DDPGPolicy(actor, env.scenario.team.max_turn))
+            best.offer(figures, policy_state())
+            for name, value in {**figures, "best_search_time": best.search_time}.items():
                 logger.log_scalar(f"eval/{name}", value, step=step)
             actor.train()
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
@@ -101,11 +108,9 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
             if pending is not None:
                 replay.extend(pending)
             save_checkpoint(checkpoint, {
-                "algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates,
-                "loss": loss.state_dict(), "actor": actor.state_dict(),
+                **policy_state(), "loss": loss.state_dict(),
                 "actor_optimizer": actor_opt.state_dict(), "critic_optimizer": critic_opt.state_dict(),
-                **experience.state_dict(),
-                "max_turn": env.scenario.team.max_turn, **shapes.to_dict(),
+                **experience.state_dict(), **best.state_dict(),
             })
             td = restart_envs(env, cfg.seed + step)
         bar.update(1)

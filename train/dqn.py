@@ -6,7 +6,8 @@ One shared dueling Q-network. The learner AUV acts ε-greedily with the live net
 transitions fill the replay buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act
 with a frozen copy refreshed every `sasf.sync_every` env steps. Every `run.checkpoint_every` steps the run saves a checkpoint and
 restarts its batched scenarios from seeds named by the step, so a killed run resumed from that
-checkpoint continues exactly as if it had not stopped.
+checkpoint continues exactly as if it had not stopped. Every `run.eval_every` steps the greedy
+policy is compared with the baselines; the best evaluation so far is kept as `best.pt`.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from tqdm import tqdm
 
 from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import Experience, MetricsWindow, baseline_comparison, make_logger, restart_envs
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, epsilon_at, make_loss, make_qnet
 from acsla.learning.networks import InputShapes
@@ -42,13 +43,19 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors)
     replay = experience.replay
+    evaluation, best = PeriodicEvaluation(env, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
+
+    def policy_state() -> dict:
+        """The entries a trained policy needs: what best.pt and `acsla export` keep."""
+        return {"algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates, "qnet": qnet.state_dict(), "turns": torch.as_tensor(env.turns), **shapes.to_dict()}
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="dqn")
         loss.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])
         experience.load_state_dict(state)
+        best.load_state_dict(state)
         target.counter, step, updates = state["target_counter"], state["step"], state["updates"]
     logger = make_logger(cfg.run, "dqn", to_dict(cfg))
     td = restart_envs(env, cfg.seed + step)
@@ -85,7 +92,9 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
             figures = window.flush(step, epsilon=epsilon, updates=updates, syncs=actors.syncs, replay=len(replay))
             bar.set_postfix(loss=f"{figures.get('loss', float('nan')):.3g}", eps=f"{epsilon:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
-            for name, value in baseline_comparison(DQNPolicy(qnet, env.turns), env, cfg.run, cfg.seed).items():
+            figures = evaluation(DQNPolicy(qnet, env.turns))
+            best.offer(figures, policy_state())
+            for name, value in {**figures, "best_search_time": best.search_time}.items():
                 logger.log_scalar(f"eval/{name}", value, step=step)
             qnet.train()
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
@@ -93,10 +102,8 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
             if pending is not None:
                 replay.extend(pending)
             save_checkpoint(checkpoint, {
-                "algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates,
-                "loss": loss.state_dict(), "qnet": qnet.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter,
-                **experience.state_dict(),
-                "turns": torch.as_tensor(env.turns), **shapes.to_dict(),
+                **policy_state(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter,
+                **experience.state_dict(), **best.state_dict(),
             })
             td = restart_envs(env, cfg.seed + step)
         bar.update(1)

@@ -1,5 +1,5 @@
 """What the training scripts share: logging, restarts, the periodic comparison with the baselines,
-and loading a trained policy from its checkpoint for `acsla evaluate` / `acsla render`."""
+the best policy so far, and loading a trained policy from its checkpoint for `acsla evaluate` / `acsla render`."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from acsla.learning.checkpoint import load_checkpoint
+from acsla.learning.checkpoint import POLICY_KEYS, load_checkpoint, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
 from acsla.metrics import team_entropy as map_entropy
@@ -90,23 +90,66 @@ def team_entropy(env) -> float:
     return float(np.mean([map_entropy(team_map(t.belief.P, t.world.active)) for t in env.tasks]))
 
 
-def baseline_comparison(learned, env, run: RunSettings, seed: int) -> dict[str, float]:
+class PeriodicEvaluation:
     """Mean search time and accuracy of the learned policy (the current networks, every AUV, no
     exploration) and of the baselines on the same `run.eval_episodes` evaluation seeds. The
-    caller puts its networks back in training mode afterwards."""
-    from acsla.evaluate import play
-    from acsla.policies import make_policy
-    from acsla.task import make_env
+    baselines' figures cannot change during a run, so they are measured once and reused: each
+    later evaluation costs only the learned policy's episodes. The caller puts its networks back
+    in training mode afterwards."""
 
-    searchers = {"learned": lambda rng: learned}
-    searchers.update({name: (lambda rng, n=name: make_policy(n, rng)) for name in run.eval_baselines})
-    dm_env = make_env(env.scenario)
-    figures: dict[str, float] = {}
-    for name, factory in searchers.items():
-        rows = [play(dm_env, factory(np.random.default_rng(s)), s) for s in range(10_000 + seed, 10_000 + seed + run.eval_episodes)]
-        figures[f"{name}/search_time"] = float(np.mean([r["search_time"] for r in rows]))
-        figures[f"{name}/accuracy"] = float(np.mean([r["accuracy"] for r in rows]))
-    return figures
+    def __init__(self, env, run: RunSettings, seed: int):
+        self.scenario = env.scenario
+        self.dm_env = None  # built at the first evaluation: many short runs never evaluate
+        self.seeds = range(10_000 + seed, 10_000 + seed + run.eval_episodes)
+        self.baselines = list(run.eval_baselines)
+        self._baseline_figures: dict[str, float] | None = None
+
+    def _measure(self, name: str, factory) -> dict[str, float]:
+        from acsla.evaluate import play
+        from acsla.task import make_env
+
+        if self.dm_env is None:
+            self.dm_env = make_env(self.scenario)
+        rows = [play(self.dm_env, factory(np.random.default_rng(s)), s) for s in self.seeds]
+        return {f"{name}/search_time": float(np.mean([r["search_time"] for r in rows])), f"{name}/accuracy": float(np.mean([r["accuracy"] for r in rows]))}
+
+    def __call__(self, learned) -> dict[str, float]:
+        from acsla.policies import make_policy
+
+        figures = self._measure("learned", lambda rng: learned)
+        if self._baseline_figures is None:
+            self._baseline_figures = {}
+            for name in self.baselines:
+                self._baseline_figures.update(self._measure(name, lambda rng, n=name: make_policy(n, rng)))
+        return {**figures, **self._baseline_figures}
+
+
+class BestPolicy:
+    """The policy of the best periodic evaluation so far, kept in `<run.out>/best.pt` (policy only,
+    like `acsla export`). Training here is unstable: a later checkpoint can search worse than an
+    earlier one, so the last checkpoint is not the one to use. Best = the shortest mean search
+    time among evaluations whose mean accuracy reaches `run.best_min_accuracy`."""
+
+    def __init__(self, run: RunSettings):
+        self.path = Path(run.out) / "best.pt"
+        self.min_accuracy = run.best_min_accuracy
+        self.search_time, self.step = float("inf"), -1
+
+    def offer(self, figures: dict[str, float], policy: dict[str, Any]) -> bool:
+        """Keep `policy` (a checkpoint's policy entries) if its evaluation beats the best so far."""
+        time, accuracy = figures["learned/search_time"], figures["learned/accuracy"]
+        if accuracy < self.min_accuracy or time >= self.search_time:
+            return False
+        self.search_time, self.step = time, int(policy["step"])
+        save_checkpoint(self.path, {**{k: v for k, v in policy.items() if k in POLICY_KEYS}, "eval_search_time": time, "eval_accuracy": accuracy})
+        return True
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"best_search_time": self.search_time, "best_step": self.step}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.search_time = float(state.get("best_search_time", float("inf")))  # older checkpoints kept none
+        self.step = int(state.get("best_step", -1))
 
 
 def load_policy(path: str | Path):

@@ -90,11 +90,14 @@ class RunSettings:
     eval_episodes: int = 4
     eval_baselines: list[str] = field(default_factory=lambda: ["lawnmower", "greedy"])
     checkpoint_every: int = 2000
+    best_min_accuracy: float = 0.99  # best.pt = the shortest eval search time at or above this accuracy
     out: str = "runs/dqn"
     logger: str = "csv"  # csv or tensorboard
 
     def check(self, prefix: str) -> None:
         _positive(prefix, total_steps=self.total_steps, log_every=self.log_every, eval_every=self.eval_every, eval_episodes=self.eval_episodes, checkpoint_every=self.checkpoint_every)
+        if not 0.0 <= self.best_min_accuracy <= 1.0:
+            raise ConfigError(f"{prefix}.best_min_accuracy", f"must be in [0, 1], got {self.best_min_accuracy}")
         if self.logger not in ("csv", "tensorboard"):
             raise ConfigError(f"{prefix}.logger", f"must be csv or tensorboard, got {self.logger!r}")
 

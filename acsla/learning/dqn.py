@@ -21,12 +21,29 @@ def make_qnet(shapes: InputShapes, num_actions: int, net: NetSettings) -> Duelin
     return DuelingQNet(shapes, num_actions, net_config(net))
 
 
-def make_loss(qnet: DuelingQNet, num_actions: int, cfg: DQNSettings) -> tuple[DQNLoss, HardUpdate]:
+class TargetReset:
+    """Copies the live Q-network into the target network after every `interval`-th gradient update
+    (C, `dqn.target_update`). The schedule is ours, not HardUpdate's: torchrl moved HardUpdate's
+    copy by one update between 0.14 (every C + 1) and 0.15 (every C), which changes every seeded
+    run; this one copies every C on both."""
+
+    def __init__(self, loss: DQNLoss, interval: int):
+        HardUpdate(loss, value_network_update_interval=interval)  # initialises the target and tells the loss it has an updater
+        self.loss, self.interval, self.counter = loss, interval, 0
+
+    def step(self) -> None:
+        self.counter += 1
+        if self.counter % self.interval == 0:
+            with torch.no_grad():
+                self.loss.target_value_network_params.data.update_(self.loss.value_network_params.data)
+
+
+def make_loss(qnet: DuelingQNet, num_actions: int, cfg: DQNSettings) -> tuple[DQNLoss, TargetReset]:
     module = TensorDictModule(qnet, in_keys=[("observation", k) for k in OBS_KEYS], out_keys=["action_value"])
     actor = QValueActor(module, spec=Categorical(num_actions), action_space="categorical")
     loss = DQNLoss(actor, double_dqn=cfg.double, delay_value=True, action_space="categorical")
     loss.make_value_estimator(gamma=cfg.gamma)
-    return loss, HardUpdate(loss, value_network_update_interval=cfg.target_update)
+    return loss, TargetReset(loss, cfg.target_update)
 
 
 def epsilon_at(step: int, cfg: DQNSettings) -> float:
