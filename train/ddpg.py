@@ -42,7 +42,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors)
     replay = experience.replay
-    evaluation, best = PeriodicEvaluation(env, cfg.run, cfg.seed), BestPolicy(cfg.run)
+    evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
 
     def policy_state() -> dict:

@@ -43,7 +43,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors)
     replay = experience.replay
-    evaluation, best = PeriodicEvaluation(env, cfg.run, cfg.seed), BestPolicy(cfg.run)
+    evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
 
     def policy_state() -> dict:

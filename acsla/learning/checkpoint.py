@@ -48,8 +48,12 @@ def load_checkpoint(path: str | Path, algorithm: str | None = None) -> dict[str,
 POLICY_KEYS = ("algorithm", "config", "step", "updates", "qnet", "actor", "turns", "max_turn", "map_shape", "coop_shape", "ego_shape")
 
 
+def policy_entries(state: dict[str, Any]) -> dict[str, Any]:
+    """The entries of a checkpoint that a trained policy needs (no replay buffer, no optimisers)."""
+    return {k: state[k] for k in POLICY_KEYS if k in state}
+
+
 def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
     """A small checkpoint holding only the trained policy; it loads wherever the full one does."""
-    state = load_checkpoint(checkpoint)
-    save_checkpoint(out, {k: state[k] for k in POLICY_KEYS if k in state})
+    save_checkpoint(out, policy_entries(load_checkpoint(checkpoint)))
     return Path(out)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from acsla.learning.checkpoint import POLICY_KEYS, load_checkpoint, save_checkpoint
+from acsla.learning.checkpoint import load_checkpoint, policy_entries, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
 from acsla.metrics import team_entropy as map_entropy
@@ -97,8 +97,8 @@ class PeriodicEvaluation:
     later evaluation costs only the learned policy's episodes. The caller puts its networks back
     in training mode afterwards."""
 
-    def __init__(self, env, run: RunSettings, seed: int):
-        self.scenario = env.scenario
+    def __init__(self, scenario, run: RunSettings, seed: int):
+        self.scenario = scenario
         self.dm_env = None  # built at the first evaluation: many short runs never evaluate
         self.seeds = range(10_000 + seed, 10_000 + seed + run.eval_episodes)
         self.baselines = list(run.eval_baselines)
@@ -141,7 +141,7 @@ class BestPolicy:
         if accuracy < self.min_accuracy or time >= self.search_time:
             return False
         self.search_time, self.step = time, int(policy["step"])
-        save_checkpoint(self.path, {**{k: v for k, v in policy.items() if k in POLICY_KEYS}, "eval_search_time": time, "eval_accuracy": accuracy})
+        save_checkpoint(self.path, {**policy_entries(policy), "eval_search_time": time, "eval_accuracy": accuracy})
         return True
 
     def state_dict(self) -> dict[str, Any]:
