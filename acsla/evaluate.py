@@ -258,12 +258,19 @@ def policy_label(name: str) -> str:
     return f"ACSLA-{load_checkpoint(name)['algorithm'].upper()}"
 
 
+def policy_labels(names: list[str]) -> list[str]:
+    """Column names, one per policy: two checkpoints of one algorithm get their file names added
+    (else their rows would be merged into one column)."""
+    labels = [policy_label(n) for n in names]
+    return [f"{label} ({Path(n).stem})" if labels.count(label) > 1 else label for n, label in zip(names, labels)]
+
+
 def report(out: Path, rows: list[dict[str, Any]], scenario, policies: list[str], targets: list[int], num_auvs: list[int], episodes: int, seed: int) -> str:
     """Write table1.md, details.md and the plots for an evaluation; returns the Table-1 text."""
     from acsla.plots import entropy_plot, team_map_plot
 
     curves = entropy_curves(out, rows, scenario.episode.k_max)
-    labels = [policy_label(p) for p in policies]
+    labels = policy_labels(policies)
     relabel = lambda rs: [{**r, "policy": labels[policies.index(r["policy"])]} if r["policy"] in policies else r for r in rs]  # noqa: E731
     shown = relabel(rows)
     text = "\n".join(f"### {n} AUVs, fusion {scenario.fusion.mode}: mean search time ± s.e. (accuracy ± s.e.), {episodes} episodes per cell\n\n" + table1(shown, labels, n) for n in num_auvs)

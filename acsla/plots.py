@@ -72,11 +72,11 @@ def training_curves(runs: dict[str, Path], path: Path) -> None:
     for label, scalars in runs.items():
         s = series(scalars, "eval/learned/search_time")
         axes[0].plot(s[:, 0], s[:, 1], "o-", label=label)
-        for baseline in sorted(p.name for p in (scalars / "eval").iterdir() if p.name != "learned") if (scalars / "eval").exists() else []:
+        for baseline in sorted(p.name for p in (scalars / "eval").iterdir() if p.is_dir() and p.name != "learned") if (scalars / "eval").exists() else []:
             if baseline not in baselines_drawn:
-                b = series(scalars, f"eval/{baseline}/search_time")
-                axes[0].plot(b[:, 0], b[:, 1], "--", color="grey", lw=1)
-                axes[0].annotate(baseline, (b[-1, 0], b[-1, 1]), fontsize=8, color="grey")
+                b = series(scalars, f"eval/{baseline}/search_time")  # the same seeds every time: one level
+                axes[0].axhline(b[:, 1].mean(), ls="--", color="grey", lw=1)
+                axes[0].annotate(baseline, (0, b[:, 1].mean()), xycoords=("axes fraction", "data"), xytext=(2, 2), textcoords="offset points", fontsize=8, color="grey")
                 baselines_drawn.add(baseline)
         for ax, name in ((axes[1], "team_entropy"), (axes[2], "reward/uncertainty")):
             v = series(scalars, name)

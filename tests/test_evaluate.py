@@ -72,3 +72,13 @@ def test_table1_layout():
     assert text.splitlines()[0] == "| targets | a | b |"
     assert "| 2 | 100 ± 0 (100.0 ± 0.0%) | 300 ± 0 (50.0 ± 0.0%) |" in text
     assert mean_se([1.0, 3.0]) == (2.0, 1.0)
+
+
+def test_two_checkpoints_of_one_algorithm_get_columns_of_their_own(tmp_path):
+    from acsla.evaluate import policy_labels
+    from acsla.learning.checkpoint import save_checkpoint
+
+    for name, algorithm in (("plain", "dqn"), ("taught", "dqn"), ("actor", "ddpg")):
+        save_checkpoint(tmp_path / f"{name}.pt", {"algorithm": algorithm})
+    names = [str(tmp_path / f"{n}.pt") for n in ("plain", "taught", "actor")] + ["greedy"]
+    assert policy_labels(names) == ["ACSLA-DQN (plain)", "ACSLA-DQN (taught)", "ACSLA-DDPG", "greedy"]

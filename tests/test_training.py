@@ -90,7 +90,10 @@ def test_tiny_dqn_run_completes_and_lowers_its_loss(tmp_path):
         assert (tmp_path / "dqn" / "scalars" / "reward" / f"{name}.csv").exists()
 
 
-@pytest.mark.parametrize("extra", [{}, {"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4]}])
+TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_updates": 5, "teacher.batch": 4}
+
+
+@pytest.mark.parametrize("extra", [{}, {"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4]}, TEACHER])
 def test_resume_continues_identically(tmp_path, extra):
     whole = train(config(tmp_path / "whole", **{"run.total_steps": 40, **extra}))
     train(config(tmp_path / "split", **{"run.total_steps": 20, **extra}))  # "killed" after its checkpoint at 20
@@ -99,6 +102,65 @@ def test_resume_continues_identically(tmp_path, extra):
     assert a["step"] == b["step"] == 40
     for key in a["qnet"]:
         assert torch.equal(a["qnet"][key], b["qnet"][key]), key
+
+
+def test_margin_loss_is_zero_once_the_teachers_action_leads_by_the_margin():
+    from acsla.learning.teacher import margin_loss
+
+    q = torch.tensor([[1.0, 2.0, 0.5], [1.0, 2.0, 0.5]])
+    assert float(margin_loss(q[:1], torch.tensor([1]), 0.8)) == pytest.approx(0.0)  # max(1.8, 2.0, 1.3) - 2.0
+    assert float(margin_loss(q[:1], torch.tensor([0]), 0.8)) == pytest.approx(1.8)  # max(1.0, 2.8, 1.3) - 1.0
+    assert float(margin_loss(q, torch.tensor([1, 0]), 0.8)) == pytest.approx(0.9)  # the batch mean
+
+
+def test_cross_entropy_imitation_is_the_teachers_log_probability_under_softmax_q():
+    from acsla.learning.teacher import imitation_loss
+
+    q = torch.tensor([[0.0, np.log(3.0)]])  # softmax: 1/4, 3/4
+    assert float(imitation_loss("cross_entropy", q, torch.tensor([1]), 0.8)) == pytest.approx(-np.log(0.75))
+    assert float(imitation_loss("cross_entropy", q, torch.tensor([0]), 0.8)) == pytest.approx(-np.log(0.25))
+    assert float(imitation_loss("margin", q, torch.tensor([0]), 0.8)) == pytest.approx(np.log(3.0) + 0.8)
+
+
+def test_demonstrations_are_the_planners_turns_snapped_to_the_discrete_actions():
+    from acsla.learning.teacher import SEED_OFFSET, Teacher, demonstrate
+    from acsla.policies import make_policy
+    from acsla.torchrl_env import make_torchrl_env
+
+    env = make_torchrl_env("small", num_envs=2, num_actions=5)
+    shown, _ = demonstrate(env, Teacher("greedy", env, 0), steps=4, n_step=2, gamma=0.9, seed=7)
+    assert shown.batch_size == (4 * 2 * env.num_auvs,)  # every AUV of every scenario, every step
+    # The first step's actions: a greedy planner on the same first layouts, its turns snapped.
+    twin = make_torchrl_env("small", num_envs=2, num_actions=5)
+    twin.set_seed(7 + SEED_OFFSET)
+    twin.reset()
+    for b, task in enumerate(twin.tasks):
+        planner = make_policy("greedy", np.random.default_rng(b))
+        planner.reset(task)
+        turns = planner.act(task.view())
+        expected = np.abs(turns[:, None] - twin.turns[None]).argmin(axis=1)
+        rows = shown.get("action")[b * env.num_auvs:(b + 1) * env.num_auvs]  # step 0, scenario b
+        assert np.array_equal(rows.numpy(), expected)
+    assert shown.get("steps_to_next_obs").max() <= 2
+
+
+def test_pretraining_on_demonstrations_makes_the_teachers_action_the_greedy_one(tmp_path):
+    """DQfD (learning/teacher.py): after pretraining on the greedy planner's demonstrations with
+    the margin loss (the default), the network's argmax is the planner's action in most demonstrated states;
+    untrained, it agrees in about one state in five (5 actions)."""
+    from acsla import paths
+    from acsla.learning.config import load_config
+
+    cfg = load_config(DQNConfig, paths.ROOT / "train" / "small.yaml", {
+        "run.out": str(tmp_path), "run.total_steps": 1, "teacher.policy": "greedy", "teacher.steps": 60, "teacher.pretrain_updates": 300, "dqn.epsilon_start": 0.1})
+    train(cfg)
+
+    def scalar(name):
+        return np.loadtxt(tmp_path / "dqn" / "scalars" / "teacher" / f"{name}.csv", delimiter=",", ndmin=2)[0, 1]
+
+    before, after = scalar("agreement_before"), scalar("agreement")
+    assert before < 0.45 and after > 0.6 and after > before + 0.25, (before, after)
+    assert (tmp_path / "dqn" / "scalars" / "eval" / "learned" / "search_time.csv").exists()  # evaluated right after pretraining
 
 
 def _steps(rewards, ends):
@@ -209,7 +271,7 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path):
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--episodes", "1", "--video-steps", "2", "--workers", "1", "--no-progress",
-                 "run.total_steps=30", "dqn.warmup=64", "run.eval_every=1000", "run.checkpoint_every=30"])
+                 "run.total_steps=30", "dqn.warmup=64", "run.eval_every=1000", "run.checkpoint_every=30", "teacher.steps=4", "teacher.pretrain_updates=4", "run.eval_episodes=1"])
     assert code == 0
     printed = capsys.readouterr().out
     assert "| targets | ACSLA-DQN | random | lawnmower | coverage | greedy |" in printed
@@ -235,6 +297,11 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"net.ego_channels": [8, 0]}, "net.ego_channels: conv widths must be positive"),
     ({"dqn.n_step": 0}, "dqn.n_step: must be > 0"),
     ({"env.threads": 0}, "env.threads: must be > 0"),
+    ({"teacher.policy": "expert"}, "teacher.policy: must be empty or one of random, lawnmower, coverage, greedy"),
+    ({"teacher.policy": "greedy"}, "teacher.steps: must be >= 1 when a teacher policy is set"),
+    ({"teacher.margin": -1.0}, "teacher.margin: must be >= 0"),
+    ({"teacher.loss": "hinge"}, "teacher.loss: must be one of margin, cross_entropy"),
+    ({"teacher.lr": 0.0}, "teacher.lr: must be > 0"),
 ])
 def test_bad_training_config_gives_one_line(changes, message):
     from acsla import paths
@@ -351,3 +418,18 @@ def test_target_network_resets_every_c_updates():
         target.step()
         copies.append(same())
     assert copies == [False, False, True, False, False, True, False]
+
+
+def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(tmp_path):
+    """A run's eval/ folder holds best_search_time.csv next to the policies' folders; the plot
+    draws the learned curve and one level per baseline from it."""
+    from acsla.plots import training_curves
+
+    scalars = tmp_path / "dqn" / "scalars"
+    for name, rows in {"eval/learned/search_time": "0,200\n1000,180\n", "eval/lawnmower/search_time": "0,140\n", "eval/best_search_time": "0,200\n1000,180\n",
+                       "team_entropy": "50,300\n100,250\n", "reward/uncertainty": "50,0.1\n100,0.05\n"}.items():
+        (scalars / name).parent.mkdir(parents=True, exist_ok=True)
+        (scalars / f"{name}.csv").write_text(rows)
+    out = tmp_path / "curves.png"
+    training_curves({"run": scalars}, out)
+    assert out.stat().st_size > 10_000

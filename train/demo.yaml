@@ -1,7 +1,8 @@
-# The README's main job (acsla demo): a DQN run; the whole demo took 12.5 min on 2 CPU cores here.
+# The README's main job (acsla demo): a DQN run that starts from the greedy planner's demonstrations.
 # A smaller search (k_max 300, exact-once sharing so that episodes end), and the changes beyond the
 # paper that make short training work (docs/learning.md): the egocentric view, 5-step targets,
-# every AUV's transitions in the replay, own-scan credit for r_s, and beta_eta = 1.
+# every AUV's transitions in the replay, own-scan credit for r_s, beta_eta = 1, and 500 steps x 4
+# scenarios of greedy demonstrations with 1,000 pretraining updates (TD + cross-entropy) before RL.
 seed: 0
 env:
   scenario: paper
@@ -24,18 +25,25 @@ dqn:
   lr: 2.5e-4
   buffer: 40000
   batch: 64
-  epsilon_start: 1.0
-  epsilon_end: 0.05
-  epsilon_steps: 3500
+  epsilon_start: 0.1
+  epsilon_end: 0.02
+  epsilon_steps: 500
   target_update: 1000
   double: true
   warmup: 1000
   updates_per_step: 1
   n_step: 5
+teacher:
+  policy: greedy
+  steps: 500
+  pretrain_updates: 1000
+  batch: 16
+  loss: cross_entropy
+  lr: 1.0e-3
 run:
-  total_steps: 5000
+  total_steps: 1000
   log_every: 50
-  eval_every: 2500
+  eval_every: 500
   eval_episodes: 2
   eval_baselines: [lawnmower, greedy]
   checkpoint_every: 1000

@@ -8,11 +8,17 @@ with a frozen copy refreshed every `sasf.sync_every` env steps. Every `run.check
 restarts its batched scenarios from seeds named by the step, so a killed run resumed from that
 checkpoint continues exactly as if it had not stopped. Every `run.eval_every` steps the greedy
 policy is compared with the baselines; the best evaluation so far is kept as `best.pt`.
+
+With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py), a baseline first flies
+`teacher.steps` steps of demonstrations, the network pretrains on them (TD + a supervised loss), and
+every RL update then mixes `teacher.batch` of them into its batch. The run checkpoints once the
+pretraining ends, so a resume never repeats it.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -24,7 +30,13 @@ from acsla.learning.dqn import DQNPolicy, epsilon_at, make_loss, make_qnet
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
+from acsla.learning.teacher import Teacher, agreement, demonstrate, imitation_loss
 from acsla.torchrl_env import make_torchrl_env
+
+
+def set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    for group in optimizer.param_groups:
+        group["lr"] = lr
 
 
 def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
@@ -41,14 +53,34 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     actors = SASFActors(qnet, cfg.sasf.learner)
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
-    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors)
-    replay = experience.replay
+    teacher = cfg.teacher
+    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.steps * env.batch_size[0] * env.num_auvs if teacher.enabled else 0)
+    replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
 
     def policy_state() -> dict:
         """The entries a trained policy needs: what best.pt and `acsla export` keep."""
         return {"algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates, "qnet": qnet.state_dict(), "turns": torch.as_tensor(env.turns), **shapes.to_dict()}
+
+    def training_state() -> dict:
+        return {**policy_state(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter, **experience.state_dict(), **best.state_dict()}
+
+    def update(batch, shown=None) -> torch.Tensor:
+        """One gradient step: the TD loss on the replayed batch and the teacher's `shown` batch,
+        plus the supervised term on the teacher's."""
+        nonlocal updates
+        parts = [b for b in (batch, shown) if b is not None]
+        value = loss(torch.cat(parts) if len(parts) > 1 else parts[0])["loss"]
+        if shown is not None and teacher.weight > 0:
+            value = value + teacher.weight * imitation_loss(teacher.loss, qnet(**agent_observations(shown, ("observation",))), shown.get("action"), teacher.margin)
+        optimizer.zero_grad()
+        value.backward()
+        torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
+        optimizer.step()
+        target.step()
+        updates += 1
+        return value.detach()
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="dqn")
@@ -58,6 +90,32 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         best.load_state_dict(state)
         target.counter, step, updates = state["target_counter"], state["step"], state["updates"]
     logger = make_logger(cfg.run, "dqn", to_dict(cfg))
+
+    def evaluate(at: int) -> None:
+        """The periodic comparison with the baselines; best.pt keeps the best policy so far."""
+        figures = evaluation(DQNPolicy(qnet, env.turns))
+        best.offer(figures, policy_state())
+        for name, value in {**figures, "best_search_time": best.search_time}.items():
+            logger.log_scalar(f"eval/{name}", value, step=at)
+        if demos is not None:
+            logger.log_scalar("teacher/agreement", agreement(qnet, demos), step=at)
+        qnet.train()
+
+    # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
+    if teacher.enabled and not resume:
+        shown, lengths = demonstrate(env, Teacher(teacher.policy, env, cfg.seed), teacher.steps, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, progress)
+        demos.extend(shown)
+        del shown  # the buffer holds its own copy
+        logger.log_scalar("teacher/episodes", len(lengths), step=0)
+        logger.log_scalar("teacher/search_time", float(np.mean(lengths)) if lengths else float("nan"), step=0)
+        logger.log_scalar("teacher/agreement_before", agreement(qnet, demos), step=0)
+        set_lr(optimizer, teacher.lr)
+        losses = [update(None, demos.sample(cfg.dqn.batch)) for _ in tqdm(range(teacher.pretrain_updates), desc="pretrain", unit="update", disable=not progress)]
+        set_lr(optimizer, cfg.dqn.lr)
+        if losses:
+            logger.log_scalar("teacher/pretrain_loss", float(torch.stack(losses[-100:]).mean()), step=0)
+        evaluate(0)  # the imitation alone, before any RL step
+        save_checkpoint(checkpoint, training_state())
     td = restart_envs(env, cfg.seed + step)
 
     # --- SASF training loop ----------------------------------------------------------------------
@@ -76,14 +134,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
 
         if len(replay) >= cfg.dqn.warmup:
             for _ in range(cfg.dqn.updates_per_step):
-                value = loss(replay.sample())["loss"]
-                optimizer.zero_grad()
-                value.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
-                optimizer.step()
-                target.step()
-                updates += 1
-                window.add("loss", value.detach())
+                window.add("loss", update(replay.sample(), demos.sample(teacher.batch) if demos is not None and teacher.batch else None))
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 
@@ -92,19 +143,12 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
             figures = window.flush(step, epsilon=epsilon, updates=updates, syncs=actors.syncs, replay=len(replay))
             bar.set_postfix(loss=f"{figures.get('loss', float('nan')):.3g}", eps=f"{epsilon:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
-            figures = evaluation(DQNPolicy(qnet, env.turns))
-            best.offer(figures, policy_state())
-            for name, value in {**figures, "best_search_time": best.search_time}.items():
-                logger.log_scalar(f"eval/{name}", value, step=step)
-            qnet.train()
+            evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
             pending = nstep.flush()  # the episodes restart below: cut the pending windows there
             if pending is not None:
                 replay.extend(pending)
-            save_checkpoint(checkpoint, {
-                **policy_state(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter,
-                **experience.state_dict(), **best.state_dict(),
-            })
+            save_checkpoint(checkpoint, training_state())
             td = restart_envs(env, cfg.seed + step)
         bar.update(1)
     bar.close()

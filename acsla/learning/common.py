@@ -56,24 +56,36 @@ class Experience:
     random streams (acting, replay sampling, torch's global one) and the others' frozen copy, saved
     and restored together so that a resumed run continues exactly."""
 
-    def __init__(self, seed: int, capacity: int, batch: int, actors):
+    def __init__(self, seed: int, capacity: int, batch: int, actors, demonstrations: int = 0):
         from torchrl.data import LazyTensorStorage, ReplayBuffer
 
         self.actors = actors
         self.generator = torch.Generator().manual_seed(seed)  # exploration draws
         self.sampling = torch.Generator().manual_seed(seed + 1)  # the replay buffer's draws
         self.replay = ReplayBuffer(storage=LazyTensorStorage(capacity), batch_size=batch, generator=self.sampling)
+        # A teacher's transitions (learning/teacher.py), kept for the whole run apart from the replay,
+        # with their own stream: a buffer restores its generator as a new object, so two buffers
+        # sharing one would draw differently after a resume.
+        shown = torch.Generator().manual_seed(seed + 2)
+        self.demonstrations = ReplayBuffer(storage=LazyTensorStorage(demonstrations), generator=shown) if demonstrations else None
 
     def state_dict(self) -> dict[str, Any]:
-        return {
+        state = {
             "frozen": self.actors.frozen.state_dict(), "syncs": self.actors.syncs, "replay": self.replay.state_dict(),
             "replay_rng": self.sampling.get_state(), "rng": self.generator.get_state(), "torch_rng": torch.get_rng_state(),
         }
+        if self.demonstrations is not None:
+            state["demonstrations"] = self.demonstrations.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actors.frozen.load_state_dict(state["frozen"])
         self.actors.syncs = state["syncs"]
         self.replay.load_state_dict(state["replay"])
+        if self.demonstrations is not None:
+            if "demonstrations" not in state:
+                raise ValueError("the checkpoint holds no demonstrations but the config sets teacher.policy: resume with the run's own config")
+            self.demonstrations.load_state_dict(state["demonstrations"])
         self.sampling.set_state(state["replay_rng"])
         self.generator.set_state(state["rng"])
         torch.set_rng_state(state["torch_rng"])

@@ -9,6 +9,7 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 
 _positive = require_positive
 TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see learning/sasf.py)
+TEACHER_LOSSES = ("margin", "cross_entropy")  # the supervised term on demonstrations (learning/teacher.py)
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,40 @@ class DQNSettings:
 
 
 @dataclass(frozen=True)
+class TeacherSettings:
+    """Demonstrations before RL (acsla/learning/teacher.py; beyond the paper, off by default)."""
+
+    policy: str = ""  # the baseline that flies the demonstrations ("" = none: the paper's DQN)
+    steps: int = 0  # batched env steps of demonstrations (each gives num_envs x num_auvs transitions)
+    pretrain_updates: int = 0  # gradient updates on demonstrations alone, before the first RL step
+    batch: int = 0  # demonstration transitions added to every RL update's batch (0: pretraining only)
+    loss: str = "margin"  # the supervised term: margin (DQfD's) or cross_entropy (Q-values as logits)
+    margin: float = 0.8  # DQfD's l(a_E, a) for a != a_E
+    weight: float = 1.0  # lambda_E: the supervised term's weight next to the TD loss
+    lr: float = 1.0e-3  # Adam's learning rate while pretraining (RL then uses dqn.lr)
+
+    def check(self, prefix: str) -> None:
+        from acsla.policies import BASELINES
+
+        if self.policy and self.policy not in BASELINES:
+            raise ConfigError(f"{prefix}.policy", f"must be empty or one of {', '.join(BASELINES)}, got {self.policy!r}")
+        for name in ("steps", "pretrain_updates", "batch"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{prefix}.{name}", f"must be >= 0, got {getattr(self, name)}")
+        if self.policy and self.steps < 1:
+            raise ConfigError(f"{prefix}.steps", f"must be >= 1 when a teacher policy is set, got {self.steps}")
+        if self.loss not in TEACHER_LOSSES:
+            raise ConfigError(f"{prefix}.loss", f"must be one of {', '.join(TEACHER_LOSSES)}, got {self.loss!r}")
+        _positive(prefix, lr=self.lr)
+        if self.margin < 0 or self.weight < 0:
+            raise ConfigError(f"{prefix}.margin" if self.margin < 0 else f"{prefix}.weight", "must be >= 0")
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.policy)
+
+
+@dataclass(frozen=True)
 class RunSettings:
     total_steps: int = 20000  # env steps (each steps every batched scenario once)
     log_every: int = 100
@@ -109,6 +144,7 @@ class DQNConfig:
     sasf: SASFConfig = field(default_factory=SASFConfig)
     net: NetSettings = field(default_factory=NetSettings)
     dqn: DQNSettings = field(default_factory=DQNSettings)
+    teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=RunSettings)
 
 
