@@ -433,3 +433,9 @@ def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(t
     out = tmp_path / "curves.png"
     training_curves({"run": scalars}, out)
     assert out.stat().st_size > 10_000
+
+
+def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path):
+    train(config(tmp_path, **{"run.total_steps": 20}))
+    with pytest.raises(CheckpointError, match=r"^checkpoint: holds no demonstrations, but the config sets teacher.policy"):
+        train(config(tmp_path, **{"run.total_steps": 40, **TEACHER}), resume=True)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from acsla.learning.checkpoint import load_checkpoint, policy_entries, save_checkpoint
+from acsla.learning.checkpoint import CheckpointError, load_checkpoint, policy_entries, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
 from acsla.metrics import team_entropy as map_entropy
@@ -84,7 +84,7 @@ class Experience:
         self.replay.load_state_dict(state["replay"])
         if self.demonstrations is not None:
             if "demonstrations" not in state:
-                raise ValueError("the checkpoint holds no demonstrations but the config sets teacher.policy: resume with the run's own config")
+                raise CheckpointError("checkpoint: holds no demonstrations, but the config sets teacher.policy (resume with the run's own config)")
             self.demonstrations.load_state_dict(state["demonstrations"])
         self.sampling.set_state(state["replay_rng"])
         self.generator.set_state(state["rng"])
