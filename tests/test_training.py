@@ -90,7 +90,7 @@ def test_tiny_dqn_run_completes_and_lowers_its_loss(tmp_path):
         assert (tmp_path / "dqn" / "scalars" / "reward" / f"{name}.csv").exists()
 
 
-TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_updates": 5, "teacher.batch": 4}
+TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_updates": 5, "teacher.batch": 4, "teacher.dagger": True}
 
 
 @pytest.mark.parametrize("extra", [{}, {"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4]}, TEACHER])
@@ -142,6 +142,40 @@ def test_demonstrations_are_the_planners_turns_snapped_to_the_discrete_actions()
         rows = shown.get("action")[b * env.num_auvs:(b + 1) * env.num_auvs]  # step 0, scenario b
         assert np.array_equal(rows.numpy(), expected)
     assert shown.get("steps_to_next_obs").max() <= 2
+
+
+def test_dagger_labels_are_what_the_teacher_flies_from_the_same_states():
+    """Labeller (teacher.dagger): flown by its own labels, the env gives the demonstrations'
+    transitions, labels included; flown by someone else, the labels still name the teacher's turns."""
+    from acsla.learning.sasf import agent_transitions
+    from acsla.learning.teacher import SEED_OFFSET, Labeller, Teacher, demonstrate
+    from acsla.torchrl_env import make_torchrl_env
+
+    env = make_torchrl_env("small", num_envs=2, num_actions=5)
+    shown, _ = demonstrate(env, Teacher("greedy", env, 3 + SEED_OFFSET), steps=3, n_step=1, gamma=0.9, seed=7)
+    twin = make_torchrl_env("small", num_envs=2, num_actions=5)
+    labeller = Labeller("greedy", twin)
+    twin.set_seed(7 + SEED_OFFSET)
+    td = twin.reset()
+    labeller.restart(3)
+    labelled = []
+    for _ in range(3):
+        td.set(("agents", "action"), labeller.label(td))
+        stepped, td = twin.step_and_maybe_reset(td)
+        labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
+        labelled.append(agent_transitions(stepped, list(range(twin.num_auvs))))
+    labelled = torch.cat(labelled)
+    assert torch.equal(labelled.get("expert"), shown.get("expert"))
+    assert torch.equal(shown.get("expert"), shown.get("action"))  # demonstrations: flown = labelled
+    assert torch.allclose(labelled.get(("next", "observation", "belief")), shown.get(("next", "observation", "belief")))
+    # A different pilot (always the first turn): the labels stay the teacher's choice from there.
+    twin.set_seed(7 + SEED_OFFSET)
+    td = twin.reset()
+    labeller.restart(3)
+    td.set(("agents", "action"), torch.zeros_like(labeller.label(td)))
+    first = agent_transitions(twin.step(td), list(range(twin.num_auvs)))
+    assert torch.equal(first.get("expert"), shown.get("expert")[: first.batch_size[0]])
+    assert not torch.equal(first.get("expert"), first.get("action"))
 
 
 def test_pretraining_on_demonstrations_makes_the_teachers_action_the_greedy_one(tmp_path):
@@ -240,7 +274,7 @@ DDPG_TINY = {
 }
 
 
-def ddpg_run(out, total, resume=False):
+def ddpg_run(out, total, resume=False, **sections):
     import runpy
 
     from acsla import paths
@@ -248,17 +282,23 @@ def ddpg_run(out, total, resume=False):
 
     data = copy.deepcopy(DDPG_TINY)
     data["run"].update(out=str(out), total_steps=total)
+    for name, values in sections.items():
+        data.setdefault(name, {}).update(values)
     return runpy.run_path(str(paths.ROOT / "train" / "ddpg.py"))["main"](build(DDPGConfig, data), resume=resume, progress=False)
 
 
-def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path):
-    whole = ddpg_run(tmp_path / "whole", 40)
+DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 4, "dagger": True}
+
+
+@pytest.mark.parametrize("teacher", [{}, DDPG_TEACHER])
+def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
+    whole = ddpg_run(tmp_path / "whole", 40, teacher=teacher)
     state = load_checkpoint(whole, algorithm="ddpg")
     assert state["step"] == 40 and state["syncs"] == 40 // 15
     critic = np.loadtxt(tmp_path / "whole" / "ddpg" / "scalars" / "loss_value.csv", delimiter=",")[:, 1]
     assert np.isfinite(critic).all()
-    ddpg_run(tmp_path / "split", 20)
-    split = ddpg_run(tmp_path / "split", 40, resume=True)
+    ddpg_run(tmp_path / "split", 20, teacher=teacher)
+    split = ddpg_run(tmp_path / "split", 40, resume=True, teacher=teacher)
     b = load_checkpoint(split)
     for key in state["actor"]:
         assert torch.equal(state["actor"][key], b["actor"][key]), key
@@ -277,6 +317,19 @@ def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
     assert "| targets | ACSLA-DQN | random | lawnmower | coverage | greedy |" in printed
     for name in ("train/checkpoint.pt", "eval/table1.md", "eval/entropy.png", "eval/final_map.png", "trained_team.mp4"):
         assert (out / name).stat().st_size > 0
+
+
+def test_ddpg_pretraining_clones_the_teachers_turns(tmp_path):
+    """DDPG from demonstrations: pretraining on the greedy planner's turns (small scenario)
+    narrows the actor's mean gap to them by a fifth at least. Measured: 16.2° before, 11.8° after
+    150 updates (8.6° after 400)."""
+    ddpg_run(tmp_path, 1, env={"scenario": "small", "overrides": {}}, teacher={"policy": "greedy", "steps": 40, "pretrain_updates": 150, "lr": 3e-3})
+
+    def scalar(name):
+        return np.loadtxt(tmp_path / "ddpg" / "scalars" / "teacher" / f"{name}.csv", delimiter=",", ndmin=2)[0, 1]
+
+    before, after = scalar("cloning_error_before"), scalar("cloning_error")
+    assert after < 0.8 * before, (before, after)
 
 
 def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
@@ -302,6 +355,7 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"teacher.margin": -1.0}, "teacher.margin: must be >= 0"),
     ({"teacher.loss": "hinge"}, "teacher.loss: must be one of margin, cross_entropy"),
     ({"teacher.lr": 0.0}, "teacher.lr: must be > 0"),
+    ({"teacher.dagger": True}, "teacher.dagger: needs a teacher policy (teacher.policy)"),
 ])
 def test_bad_training_config_gives_one_line(changes, message):
     from acsla import paths

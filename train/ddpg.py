@@ -7,22 +7,29 @@ Gaussian exploration noise (clipped after the noise) and only its transitions fi
 buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act with a frozen copy of the actor refreshed every `sasf.sync_every` env
 steps. Targets follow by soft updates. Checkpoints, restarts and best.pt as in train/dqn.py, so
 a resumed run continues exactly.
+
+With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py) a baseline's
+demonstrations come first, as in train/dqn.py: the critic learns their values while the actor
+clones the planner's turns (squared gap, weight `teacher.weight`), then RL keeps the cloning term
+on `teacher.batch` demonstrations per update, and with `teacher.dagger` on every replayed state.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, make_logger, restart_envs
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
 from acsla.learning.networks import OBS_KEYS, InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
+from acsla.learning.teacher import Labeller, cloning_error, cloning_term, pretrain
 from acsla.torchrl_env import make_torchrl_env
 
 
@@ -40,14 +47,45 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     actors = SASFActors(actor, cfg.sasf.learner)
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
-    experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors)
-    replay = experience.replay
+    teacher = cfg.teacher
+    experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
+    replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
+    max_turn = env.scenario.team.max_turn
     step = updates = 0
 
     def policy_state() -> dict:
         """The entries a trained policy needs: what best.pt and `acsla export` keep."""
-        return {"algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates, "actor": actor.state_dict(), "max_turn": env.scenario.team.max_turn, **shapes.to_dict()}
+        return {"algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates, "actor": actor.state_dict(), "max_turn": max_turn, **shapes.to_dict()}
+
+    def training_state() -> dict:
+        return {**policy_state(), "loss": loss.state_dict(), "actor_optimizer": actor_opt.state_dict(), "critic_optimizer": critic_opt.state_dict(),
+                **experience.state_dict(), **best.state_dict()}
+
+    def update(batch, shown=None) -> dict[str, torch.Tensor]:
+        """One gradient step for actor and critic on the replayed batch and the teacher's `shown`
+        batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
+        (no replayed batch) the actor only clones: its critic has not learned anything yet."""
+        nonlocal updates
+        parts = [b for b in (batch, shown) if b is not None]
+        both = torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0]
+        losses = loss(both)
+        total = losses["loss_value"] + (losses["loss_actor"] if batch is not None else 0.0)  # one backward for both
+        if cfg.ddpg.saturation_penalty > 0:
+            total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**{k: both.get(("observation", k)) for k in OBS_KEYS}).pow(2).mean()
+        cloning = cloning_term(actor, parts) if teacher.weight > 0 else None
+        if cloning is not None:
+            total = total + teacher.weight * cloning
+        actor_opt.zero_grad()
+        critic_opt.zero_grad()
+        total.backward()
+        for opt in (actor_opt, critic_opt):  # apart: a large critic gradient must not shrink the actor's
+            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
+        actor_opt.step()
+        critic_opt.step()
+        target.step()
+        updates += 1
+        return {"loss": total.detach(), "loss_actor": losses["loss_actor"].detach(), "loss_value": losses["loss_value"].detach()}
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="ddpg")
@@ -58,7 +96,22 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         best.load_state_dict(state)
         step, updates = state["step"], state["updates"]
     logger = make_logger(cfg.run, "ddpg", to_dict(cfg))
-    td = restart_envs(env, cfg.seed + step)
+
+    def evaluate(at: int) -> None:
+        """The periodic comparison with the baselines; best.pt keeps the best policy so far."""
+        evaluate_and_log(evaluation, best, logger, DDPGPolicy(actor, max_turn), policy_state(), at)
+        if demos is not None:
+            logger.log_scalar("teacher/cloning_error", cloning_error(actor, demos, max_turn), step=at)
+        actor.train()
+
+    # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
+    if teacher.enabled and not resume:
+        pretrain(env, teacher, demos, lambda batch, shown: update(batch, shown)["loss"], [actor_opt, critic_opt], cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma,
+                 cfg.seed, logger, measure=lambda: {"cloning_error": cloning_error(actor, demos, max_turn)}, progress=progress)
+        evaluate(0)  # the imitation alone, before any RL step
+        save_checkpoint(checkpoint, training_state())
+    labeller = Labeller(teacher.policy, env) if teacher.dagger else None
+    td = restart_envs(env, cfg.seed + step, labeller)
 
     # --- SASF training loop ----------------------------------------------------------------------
     nstep = NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma)
@@ -66,8 +119,13 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     window = MetricsWindow(logger, cfg.sasf.learner)
     while step < cfg.run.total_steps:
         sigma = noise_at(step, cfg.ddpg)
-        td.set(("agents", "action"), actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, experience.generator))
+        action = actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, experience.generator)
+        td.set(("agents", "action"), action)
+        if labeller is not None:
+            window.add("teacher/gap_online", np.degrees(max_turn * float((labeller.label(td) - action).abs().mean())))
         stepped, td = env.step_and_maybe_reset(td)
+        if labeller is not None:
+            labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
         ready = nstep.push(agent_transitions(stepped, trainers))
         if ready is not None:
             replay.extend(ready)
@@ -75,21 +133,9 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
 
         if len(replay) >= cfg.ddpg.warmup:
             for _ in range(cfg.ddpg.updates_per_step):
-                batch = replay.sample()
-                losses = loss(batch)
-                total = losses["loss_actor"] + losses["loss_value"]  # one backward for both
-                if cfg.ddpg.saturation_penalty > 0:
-                    total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**{k: batch.get(("observation", k)) for k in OBS_KEYS}).pow(2).mean()
-                actor_opt.zero_grad()
-                critic_opt.zero_grad()
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
-                actor_opt.step()
-                critic_opt.step()
-                target.step()
-                updates += 1
-                window.add("loss_actor", losses["loss_actor"].detach())
-                window.add("loss_value", losses["loss_value"].detach())
+                losses = update(replay.sample(), demos.sample(teacher.batch) if demos is not None and teacher.batch else None)
+                window.add("loss_actor", losses["loss_actor"])
+                window.add("loss_value", losses["loss_value"])
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 
@@ -98,21 +144,11 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
             figures = window.flush(step, noise=sigma, updates=updates, syncs=actors.syncs, replay=len(replay))
             bar.set_postfix(critic=f"{figures.get('loss_value', float('nan')):.3g}", noise=f"{sigma:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
-            figures = evaluation(DDPGPolicy(actor, env.scenario.team.max_turn))
-            best.offer(figures, policy_state())
-            for name, value in {**figures, "best_search_time": best.search_time}.items():
-                logger.log_scalar(f"eval/{name}", value, step=step)
-            actor.train()
+            evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
-            pending = nstep.flush()  # the episodes restart below: cut the pending windows there
-            if pending is not None:
-                replay.extend(pending)
-            save_checkpoint(checkpoint, {
-                **policy_state(), "loss": loss.state_dict(),
-                "actor_optimizer": actor_opt.state_dict(), "critic_optimizer": critic_opt.state_dict(),
-                **experience.state_dict(), **best.state_dict(),
-            })
-            td = restart_envs(env, cfg.seed + step)
+            nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
+            save_checkpoint(checkpoint, training_state())
+            td = restart_envs(env, cfg.seed + step, labeller)
         bar.update(1)
     bar.close()
     return checkpoint

@@ -24,19 +24,14 @@ from tqdm import tqdm
 
 from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, make_logger, restart_envs
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, epsilon_at, make_loss, make_qnet
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
-from acsla.learning.teacher import Teacher, agreement, demonstrate, imitation_loss
+from acsla.learning.teacher import Labeller, agreement, pretrain, supervised_term
 from acsla.torchrl_env import make_torchrl_env
-
-
-def set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
-    for group in optimizer.param_groups:
-        group["lr"] = lr
 
 
 def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
@@ -54,7 +49,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     teacher = cfg.teacher
-    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.steps * env.batch_size[0] * env.num_auvs if teacher.enabled else 0)
+    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
@@ -68,12 +63,13 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
 
     def update(batch, shown=None) -> torch.Tensor:
         """One gradient step: the TD loss on the replayed batch and the teacher's `shown` batch,
-        plus the supervised term on the teacher's."""
+        plus the supervised term on whatever carries the teacher's labels."""
         nonlocal updates
         parts = [b for b in (batch, shown) if b is not None]
-        value = loss(torch.cat(parts) if len(parts) > 1 else parts[0])["loss"]
-        if shown is not None and teacher.weight > 0:
-            value = value + teacher.weight * imitation_loss(teacher.loss, qnet(**agent_observations(shown, ("observation",))), shown.get("action"), teacher.margin)
+        value = loss(torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0])["loss"]
+        imitation = supervised_term(qnet, parts, teacher.loss, teacher.margin) if teacher.weight > 0 else None
+        if imitation is not None:
+            value = value + teacher.weight * imitation
         optimizer.zero_grad()
         value.backward()
         torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
@@ -93,30 +89,19 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
 
     def evaluate(at: int) -> None:
         """The periodic comparison with the baselines; best.pt keeps the best policy so far."""
-        figures = evaluation(DQNPolicy(qnet, env.turns))
-        best.offer(figures, policy_state())
-        for name, value in {**figures, "best_search_time": best.search_time}.items():
-            logger.log_scalar(f"eval/{name}", value, step=at)
+        evaluate_and_log(evaluation, best, logger, DQNPolicy(qnet, env.turns), policy_state(), at)
         if demos is not None:
             logger.log_scalar("teacher/agreement", agreement(qnet, demos), step=at)
         qnet.train()
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        shown, lengths = demonstrate(env, Teacher(teacher.policy, env, cfg.seed), teacher.steps, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, progress)
-        demos.extend(shown)
-        del shown  # the buffer holds its own copy
-        logger.log_scalar("teacher/episodes", len(lengths), step=0)
-        logger.log_scalar("teacher/search_time", float(np.mean(lengths)) if lengths else float("nan"), step=0)
-        logger.log_scalar("teacher/agreement_before", agreement(qnet, demos), step=0)
-        set_lr(optimizer, teacher.lr)
-        losses = [update(None, demos.sample(cfg.dqn.batch)) for _ in tqdm(range(teacher.pretrain_updates), desc="pretrain", unit="update", disable=not progress)]
-        set_lr(optimizer, cfg.dqn.lr)
-        if losses:
-            logger.log_scalar("teacher/pretrain_loss", float(torch.stack(losses[-100:]).mean()), step=0)
+        pretrain(env, teacher, demos, update, [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, logger,
+                 measure=lambda: {"agreement": agreement(qnet, demos)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_checkpoint(checkpoint, training_state())
-    td = restart_envs(env, cfg.seed + step)
+    labeller = Labeller(teacher.policy, env) if teacher.dagger else None
+    td = restart_envs(env, cfg.seed + step, labeller)
 
     # --- SASF training loop ----------------------------------------------------------------------
     nstep = NStepWindow(cfg.dqn.n_step, cfg.dqn.gamma)
@@ -126,7 +111,11 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         epsilon = epsilon_at(step, cfg.dqn)
         action = actors.act_discrete(agent_observations(td), epsilon, cfg.sasf.others_epsilon, experience.generator)
         td.set(("agents", "action"), action)
+        if labeller is not None:
+            window.add("teacher/agreement_online", (labeller.label(td) == action).float().mean())
         stepped, td = env.step_and_maybe_reset(td)
+        if labeller is not None:
+            labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
         ready = nstep.push(agent_transitions(stepped, trainers))
         if ready is not None:
             replay.extend(ready)
@@ -145,11 +134,9 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         if step % cfg.run.eval_every == 0:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
-            pending = nstep.flush()  # the episodes restart below: cut the pending windows there
-            if pending is not None:
-                replay.extend(pending)
+            nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
             save_checkpoint(checkpoint, training_state())
-            td = restart_envs(env, cfg.seed + step)
+            td = restart_envs(env, cfg.seed + step, labeller)
         bar.update(1)
     bar.close()
     return checkpoint

@@ -91,10 +91,14 @@ class Experience:
         torch.set_rng_state(state["torch_rng"])
 
 
-def restart_envs(env, seed: int):
-    """Every batched scenario starts a new episode from seeds named by `seed`."""
+def restart_envs(env, seed: int, labeller=None):
+    """Every batched scenario starts a new episode from seeds named by `seed` (and so does the
+    labelling teacher's planners, under teacher.dagger)."""
     env.set_seed(seed)
-    return env.reset()
+    td = env.reset()
+    if labeller is not None:
+        labeller.restart(seed)
+    return td
 
 
 def team_entropy(env) -> float:
@@ -162,6 +166,16 @@ class BestPolicy:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.search_time = float(state.get("best_search_time", float("inf")))  # older checkpoints kept none
         self.step = int(state.get("best_step", -1))
+
+
+def evaluate_and_log(evaluation: PeriodicEvaluation, best: BestPolicy, logger, learned, policy: dict[str, Any], step: int) -> dict[str, float]:
+    """One periodic evaluation of `learned` against the baselines, logged under eval/; best.pt
+    keeps `policy` (its checkpoint entries) if it is the best so far."""
+    figures = evaluation(learned)
+    best.offer(figures, policy)
+    for name, value in {**figures, "best_search_time": best.search_time}.items():
+        logger.log_scalar(f"eval/{name}", value, step=step)
+    return figures
 
 
 def load_policy(path: str | Path):

@@ -91,10 +91,11 @@ class TeacherSettings:
     steps: int = 0  # batched env steps of demonstrations (each gives num_envs x num_auvs transitions)
     pretrain_updates: int = 0  # gradient updates on demonstrations alone, before the first RL step
     batch: int = 0  # demonstration transitions added to every RL update's batch (0: pretraining only)
-    loss: str = "margin"  # the supervised term: margin (DQfD's) or cross_entropy (Q-values as logits)
-    margin: float = 0.8  # DQfD's l(a_E, a) for a != a_E
+    loss: str = "margin"  # DQN's supervised term: margin (DQfD's) or cross_entropy (Q-values as logits); DDPG's is the squared action gap
+    margin: float = 0.8  # DQfD's l(a_E, a) for a != a_E (DQN, loss: margin)
     weight: float = 1.0  # lambda_E: the supervised term's weight next to the TD loss
     lr: float = 1.0e-3  # Adam's learning rate while pretraining (RL then uses dqn.lr)
+    dagger: bool = False  # during RL the teacher also labels every state the team visits (DAgger)
 
     def check(self, prefix: str) -> None:
         from acsla.policies import BASELINES
@@ -111,10 +112,16 @@ class TeacherSettings:
         _positive(prefix, lr=self.lr)
         if self.margin < 0 or self.weight < 0:
             raise ConfigError(f"{prefix}.margin" if self.margin < 0 else f"{prefix}.weight", "must be >= 0")
+        if self.dagger and not self.policy:
+            raise ConfigError(f"{prefix}.dagger", "needs a teacher policy (teacher.policy)")
 
     @property
     def enabled(self) -> bool:
         return bool(self.policy)
+
+    def capacity(self, num_envs: int, num_auvs: int) -> int:
+        """Transitions the demonstrations hold: every AUV of every scenario, every step."""
+        return self.steps * num_envs * num_auvs if self.enabled else 0
 
 
 @dataclass(frozen=True)
@@ -186,6 +193,7 @@ class DDPGConfig:
     sasf: SASFConfig = field(default_factory=SASFConfig)
     net: NetSettings = field(default_factory=NetSettings)
     ddpg: DDPGSettings = field(default_factory=DDPGSettings)
+    teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=lambda: RunSettings(out="runs/ddpg"))
 
 

@@ -35,6 +35,12 @@ class NStepWindow:
         self.window = []
         return torch.cat(pending) if pending else None
 
+    def flush_into(self, replay) -> None:
+        """flush(), straight into a replay buffer."""
+        pending = self.flush()
+        if pending is not None:
+            replay.extend(pending)
+
     def _fold(self, steps: list[TensorDictBase]) -> TensorDict:
         first = steps[0]
         k = len(steps)

@@ -11,6 +11,8 @@ from torch import nn
 
 from acsla.learning.networks import OBS_KEYS
 
+EXPERT = ("agents", "expert")  # a teacher's action for each AUV's state, beside ("agents", "action")
+
 
 def agent_observations(td: TensorDictBase, prefix: tuple = ("agents", "observation")) -> dict[str, torch.Tensor]:
     return {k: td.get((*prefix, k)) for k in OBS_KEYS}
@@ -70,7 +72,7 @@ def training_agents(train_on: str, learner: int, num_auvs: int) -> list[int]:
 
 def agent_transitions(td: TensorDictBase, agents: int | list[int]) -> TensorDict:
     """The transitions of the given AUVs from one batched env step (a TensorDict of batch
-    [B * len(agents)], scenario-major)."""
+    [B * len(agents)], scenario-major), with the teacher's label as "expert" where the step has one."""
     agents = [agents] if isinstance(agents, int) else list(agents)
     b, m = td.batch_size[0], len(agents)
 
@@ -82,7 +84,7 @@ def agent_transitions(td: TensorDictBase, agents: int | list[int]) -> TensorDict
 
     obs = {k: pick(v) for k, v in agent_observations(td).items()}
     nxt = {k: pick(v) for k, v in agent_observations(td, ("next", "agents", "observation")).items()}
-    return TensorDict(
+    out = TensorDict(
         {
             "observation": TensorDict(obs, batch_size=(b * m,)),
             "action": pick(td.get(("agents", "action"))),
@@ -98,3 +100,6 @@ def agent_transitions(td: TensorDictBase, agents: int | list[int]) -> TensorDict
         },
         batch_size=(b * m,),
     )
+    if EXPERT in td.keys(True):  # a teacher's label for the same state (learning/teacher.py, DAgger)
+        out.set("expert", pick(td.get(EXPERT)))
+    return out

@@ -11,13 +11,15 @@ included. Rewards stay the environment's own; the teacher's actions are data and
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import torch
 from tensordict import TensorDict
 from tqdm import tqdm
 
 from acsla.learning.nstep import NStepWindow
-from acsla.learning.sasf import agent_observations, agent_transitions
+from acsla.learning.sasf import EXPERT, agent_observations, agent_transitions
 
 # Demonstration episodes start from seeds this far above the run's seed, away from the training
 # restarts (seed + step) and the periodic evaluation (seed + 10,000 ...).
@@ -41,9 +43,12 @@ class Teacher:
                 policy.reset(task)
 
     def act(self) -> torch.Tensor:
-        """(B, N) action indices: each planner's turns, snapped to env.turns."""
+        """The planners' turns as the env's actions: (B, N) indices of the nearest of env.turns
+        (discrete), or (B, N, 1) turns / θ_max (continuous, DDPG)."""
         turns = np.stack([p.act(t.view()) for p, t in zip(self.policies, self.env.tasks)])
-        return torch.from_numpy(np.abs(turns[..., None] - self.env.turns).argmin(axis=-1))
+        if self.env.actions == "discrete":
+            return torch.from_numpy(np.abs(turns[..., None] - self.env.turns).argmin(axis=-1))
+        return torch.from_numpy(np.clip(turns / self.env.scenario.team.max_turn, -1.0, 1.0)[..., None]).float()
 
 
 def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, seed: int, progress: bool = False) -> tuple[TensorDict, list[float]]:
@@ -56,7 +61,9 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
     agents = list(range(env.num_auvs))
     length = np.zeros(len(env.tasks), dtype=int)  # steps into each scenario's episode
     for _ in tqdm(range(steps), desc="demonstrations", unit="step", disable=not progress):
-        td.set(("agents", "action"), teacher.act())
+        shown = teacher.act()
+        td.set(("agents", "action"), shown)
+        td.set(EXPERT, shown)
         stepped, td = env.step_and_maybe_reset(td)
         ended = stepped.get(("next", "done")).reshape(-1).numpy()
         length += 1
@@ -70,6 +77,31 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
     if pending is not None:
         parts.append(pending)
     return torch.cat(parts), times
+
+
+def pretrain(env, settings, demonstrations, update, optimizers: list, batch: int, n_step: int, gamma: float, seed: int, logger,
+             measure: Callable[[], dict[str, float]] = dict, progress: bool = False) -> None:
+    """The teacher phase before RL: `settings.steps` of demonstrations into the `demonstrations`
+    buffer, then `settings.pretrain_updates` calls of `update(None, shown)` at Adam's learning
+    rate `settings.lr` (the optimisers get their own rates back afterwards). `measure`'s figures
+    (how well the network imitates) are logged as teacher/<name>_before, ahead of the updates."""
+    shown, lengths = demonstrate(env, Teacher(settings.policy, env, seed), settings.steps, n_step, gamma, seed, progress)
+    demonstrations.extend(shown)
+    del shown  # the buffer holds its own copy
+    logger.log_scalar("teacher/episodes", len(lengths), step=0)
+    logger.log_scalar("teacher/search_time", float(np.mean(lengths)) if lengths else float("nan"), step=0)
+    for name, value in measure().items():
+        logger.log_scalar(f"teacher/{name}_before", value, step=0)
+    rates = [[g["lr"] for g in o.param_groups] for o in optimizers]
+    for o in optimizers:
+        for g in o.param_groups:
+            g["lr"] = settings.lr
+    losses = [update(None, demonstrations.sample(batch)) for _ in tqdm(range(settings.pretrain_updates), desc="pretrain", unit="update", disable=not progress)]
+    for o, lrs in zip(optimizers, rates):
+        for g, lr in zip(o.param_groups, lrs):
+            g["lr"] = lr
+    if losses:
+        logger.log_scalar("teacher/pretrain_loss", float(torch.stack(losses[-100:]).mean()), step=0)
 
 
 def margin_loss(q: torch.Tensor, expert: torch.Tensor, margin: float) -> torch.Tensor:
@@ -91,10 +123,69 @@ def imitation_loss(kind: str, q: torch.Tensor, expert: torch.Tensor, margin: flo
     return torch.nn.functional.cross_entropy(q.reshape(expert.numel(), -1), expert.reshape(-1))
 
 
+def supervised_term(qnet, parts: list, kind: str, margin: float) -> torch.Tensor | None:
+    """The imitation loss over every batch in `parts` that carries the teacher's labels ("expert":
+    demonstrations always, replayed RL transitions under teacher.dagger); None if none does."""
+    taught = [p.select("observation", "expert") for p in parts if "expert" in p.keys()]
+    if not taught:
+        return None
+    both = torch.cat(taught) if len(taught) > 1 else taught[0]
+    return imitation_loss(kind, qnet(**agent_observations(both, ("observation",))), both.get("expert"), margin)
+
+
+def cloning_term(actor, parts: list) -> torch.Tensor | None:
+    """DDPG's supervised term: the mean squared distance between the actor's action and the
+    teacher's (both turn / θ_max in [-1, 1]) over every labelled batch in `parts`; None if none is."""
+    taught = [p.select("observation", "expert") for p in parts if "expert" in p.keys()]
+    if not taught:
+        return None
+    both = torch.cat(taught) if len(taught) > 1 else taught[0]
+    return (actor(**agent_observations(both, ("observation",))) - both.get("expert")).pow(2).mean()
+
+
+class Labeller:
+    """DAgger (Ross et al. 2011; teacher.dagger): during RL the teacher says, for every state the
+    team visits, what it would have done; the replayed transitions carry that label, so the
+    supervised term teaches the states the network's own flying reaches, which demonstrations
+    alone never show (the endgame of a search that went differently, two AUVs closing in)."""
+
+    def __init__(self, name: str, env):
+        self.name, self.env = name, env
+        self.teacher: Teacher | None = None
+
+    def restart(self, seed: int) -> None:
+        """After every batched scenario restarted (restart_envs): fresh planners, seeded by `seed`."""
+        self.teacher = Teacher(self.name, self.env, seed + SEED_OFFSET)
+        self.teacher.restart()
+
+    def label(self, td) -> torch.Tensor:
+        """Set the teacher's (B, N) actions on `td` as ("agents", "expert") and return them."""
+        expert = self.teacher.act()
+        td.set(EXPERT, expert)
+        return expert
+
+    def stepped(self, ended: np.ndarray) -> None:
+        """The planners of the scenarios whose episode ended (and restarted) begin again."""
+        self.teacher.restart(ended)
+
+
+def _strided(labelled, size: int):
+    return labelled[torch.arange(0, len(labelled), max(1, len(labelled) // size))]
+
+
 def agreement(qnet, demonstrations, size: int = 4096) -> float:
-    """Share of demonstration states (about `size`, evenly strided; a TensorDict or a replay
-    buffer) where the network's greedy action is the teacher's."""
-    part = demonstrations[torch.arange(0, len(demonstrations), max(1, len(demonstrations) // size))]
+    """Share of labelled states (about `size`, evenly strided; a TensorDict or a replay buffer)
+    where the network's greedy action is the teacher's."""
+    part = _strided(demonstrations, size)
     with torch.no_grad():
         q = qnet(**agent_observations(part, ("observation",)))
-    return float((q.argmax(dim=-1) == part.get("action").reshape(-1)).float().mean())
+    return float((q.argmax(dim=-1) == part.get("expert").reshape(-1)).float().mean())
+
+
+def cloning_error(actor, demonstrations, max_turn: float, size: int = 4096) -> float:
+    """DDPG's counterpart of `agreement`: the mean |actor's turn - teacher's turn| (degrees) over
+    about `size` labelled states."""
+    part = _strided(demonstrations, size)
+    with torch.no_grad():
+        gap = (actor(**agent_observations(part, ("observation",))) - part.get("expert")).abs().mean()
+    return float(np.degrees(max_turn * float(gap)))
