@@ -11,14 +11,14 @@ policy is compared with the baselines; the best evaluation so far is kept as `be
 
 With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py), a baseline first flies
 `teacher.steps` steps of demonstrations, the network pretrains on them (TD + a supervised loss), and
-every RL update then mixes `teacher.batch` of them into its batch. The run checkpoints once the
-pretraining ends, so a resume never repeats it.
+every RL update then mixes `teacher.batch` of them into its batch; with `teacher.dagger` the
+baseline also labels every state the team visits, and the supervised term covers the replay too.
+The run checkpoints once the pretraining ends, so a resume never repeats it.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import torch
 from tqdm import tqdm
 

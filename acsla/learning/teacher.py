@@ -123,23 +123,29 @@ def imitation_loss(kind: str, q: torch.Tensor, expert: torch.Tensor, margin: flo
     return torch.nn.functional.cross_entropy(q.reshape(expert.numel(), -1), expert.reshape(-1))
 
 
-def supervised_term(qnet, parts: list, kind: str, margin: float) -> torch.Tensor | None:
-    """The imitation loss over every batch in `parts` that carries the teacher's labels ("expert":
-    demonstrations always, replayed RL transitions under teacher.dagger); None if none does."""
+def _labelled(parts: list):
+    """The observations and labels of every batch in `parts` that carries the teacher's labels
+    ("expert": demonstrations always, replayed RL transitions under teacher.dagger), or None."""
     taught = [p.select("observation", "expert") for p in parts if "expert" in p.keys()]
     if not taught:
         return None
-    both = torch.cat(taught) if len(taught) > 1 else taught[0]
+    return torch.cat(taught) if len(taught) > 1 else taught[0]
+
+
+def supervised_term(qnet, parts: list, kind: str, margin: float) -> torch.Tensor | None:
+    """DQN's imitation loss over the labelled batches in `parts`; None if none is."""
+    both = _labelled(parts)
+    if both is None:
+        return None
     return imitation_loss(kind, qnet(**agent_observations(both, ("observation",))), both.get("expert"), margin)
 
 
 def cloning_term(actor, parts: list) -> torch.Tensor | None:
     """DDPG's supervised term: the mean squared distance between the actor's action and the
-    teacher's (both turn / θ_max in [-1, 1]) over every labelled batch in `parts`; None if none is."""
-    taught = [p.select("observation", "expert") for p in parts if "expert" in p.keys()]
-    if not taught:
+    teacher's (both turn / θ_max in [-1, 1]) over the labelled batches in `parts`; None if none is."""
+    both = _labelled(parts)
+    if both is None:
         return None
-    both = torch.cat(taught) if len(taught) > 1 else taught[0]
     return (actor(**agent_observations(both, ("observation",))) - both.get("expert")).pow(2).mean()
 
 
