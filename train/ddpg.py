@@ -26,7 +26,7 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
-from acsla.learning.networks import OBS_KEYS, InputShapes
+from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, cloning_error, cloning_term, pretrain
@@ -72,7 +72,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         losses = loss(both)
         total = losses["loss_value"] + (losses["loss_actor"] if batch is not None else 0.0)  # one backward for both
         if cfg.ddpg.saturation_penalty > 0:
-            total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**{k: both.get(("observation", k)) for k in OBS_KEYS}).pow(2).mean()
+            total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**agent_observations(both, ("observation",))).pow(2).mean()
         cloning = cloning_term(actor, parts) if teacher.weight > 0 else None
         if cloning is not None:
             total = total + teacher.weight * cloning
@@ -133,7 +133,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
 
         if len(replay) >= cfg.ddpg.warmup:
             for _ in range(cfg.ddpg.updates_per_step):
-                losses = update(replay.sample(), demos.sample(teacher.batch) if demos is not None and teacher.batch else None)
+                losses = update(replay.sample(), experience.shown(teacher.batch))
                 window.add("loss_actor", losses["loss_actor"])
                 window.add("loss_value", losses["loss_value"])
         if step % cfg.sasf.sync_every == 0:

@@ -123,7 +123,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
 
         if len(replay) >= cfg.dqn.warmup:
             for _ in range(cfg.dqn.updates_per_step):
-                window.add("loss", update(replay.sample(), demos.sample(teacher.batch) if demos is not None and teacher.batch else None))
+                window.add("loss", update(replay.sample(), experience.shown(teacher.batch)))
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 

@@ -69,6 +69,10 @@ class Experience:
         shown = torch.Generator().manual_seed(seed + 2)
         self.demonstrations = ReplayBuffer(storage=LazyTensorStorage(demonstrations), generator=shown) if demonstrations else None
 
+    def shown(self, size: int):
+        """`size` demonstrations for an RL update's batch, or None (no teacher, or size 0)."""
+        return self.demonstrations.sample(size) if self.demonstrations is not None and size else None
+
     def state_dict(self) -> dict[str, Any]:
         state = {
             "frozen": self.actors.frozen.state_dict(), "syncs": self.actors.syncs, "replay": self.replay.state_dict(),
