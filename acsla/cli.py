@@ -5,7 +5,9 @@ Every command that takes --scenario reports a bad scenario as one line on stderr
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from acsla.config import ConfigError, parse_assignment
@@ -277,11 +279,20 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(stray)}")
     if extra:
         args.assignments = [*args.assignments, *extra]
+    # `kill` (SIGTERM) unwinds like Ctrl-C, so an evaluation stops its worker processes with it
+    previous = signal.signal(signal.SIGTERM, _exit_on_sigterm) if threading.current_thread() is threading.main_thread() else None
     try:
         return args.func(args)
     except ConfigError as err:
         print(f"acsla: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _exit_on_sigterm(signum: int, frame) -> None:
+    raise SystemExit(128 + signum)
 
 
 if __name__ == "__main__":

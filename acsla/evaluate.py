@@ -14,6 +14,7 @@ import json
 import math
 import os
 import re
+import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +44,19 @@ class Job:
 _ENVS: dict[tuple, Any] = {}  # per worker: one environment per configuration
 
 
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the episodes in flight too: shutdown() alone lets each worker finish its episode first
+    (ProcessPoolExecutor's own terminate_workers() arrives with Python 3.14)."""
+    processes = list((pool._processes or {}).values())  # noqa: SLF001 (shutdown forgets them)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+
+
 def _worker_init() -> None:
+    # A forked worker inherits the CLI's SIGTERM handler, whose SystemExit the pool would catch
+    # and report as the episode's error, leaving the worker waiting for the next job
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     os.environ["OMP_NUM_THREADS"] = "1"
     try:
         import torch
@@ -172,18 +185,22 @@ def evaluate(
         if new_file:
             writer.writeheader()
         futures = {pool.submit(run_episode, j, j.seed == seed): j for j in todo}
-        for future in tqdm(as_completed(futures), total=len(futures), desc="episodes", disable=not progress):
-            job = futures[future]
-            result = future.result()
-            # Curves first, then the row: a row on file always has its curve.
-            name = curve_name(job.policy, job.targets, job.num_auvs, job.seed)
-            np.save(curves_dir / f"{name}.npy", result["entropy"])
-            if "team_map" in result:
-                np.savez(curves_dir / f"{name}_map.npz", team_map=result["team_map"], targets=result["targets"])
-            writer.writerow(result["row"])
-            f.flush()
-            if on_row is not None:
-                on_row(result["row"])
+        try:
+            for future in tqdm(as_completed(futures), total=len(futures), desc="episodes", disable=not progress):
+                job = futures[future]
+                result = future.result()
+                # Curves first, then the row: a row on file always has its curve.
+                name = curve_name(job.policy, job.targets, job.num_auvs, job.seed)
+                np.save(curves_dir / f"{name}.npy", result["entropy"])
+                if "team_map" in result:
+                    np.savez(curves_dir / f"{name}_map.npz", team_map=result["team_map"], targets=result["targets"])
+                writer.writerow(result["row"])
+                f.flush()
+                if on_row is not None:
+                    on_row(result["row"])
+        except BaseException:  # Ctrl-C, kill, a failed episode: the rows on file stand, the workers stop now
+            _stop_workers(pool)
+            raise
     wanted = {j.key for j in jobs}
     return [r for r in read_rows(csv_path) if tuple(r[k] for k in KEY) in wanted]
 

@@ -25,7 +25,7 @@ class World:
     def __init__(self, scenario: Scenario | str = "paper", seed: int | None = None):
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.seabed = SeabedMap.from_scenario(self.scenario)
-        self.physics: WorldPhysics = make_physics(self.scenario, self.seabed)
+        self.physics: WorldPhysics = make_physics(self.scenario)
         self.autopilot = Autopilot(self.scenario, self.physics)
         self.physics.controller = self.autopilot
         self.sonar = Sonar(self.scenario, self.physics, self.seabed)

@@ -23,6 +23,8 @@ from acsla.seabed import SeabedMap
 SONAR_GEOM_GROUPS = np.array([1, 1, 0, 1, 0, 0], dtype=np.uint8)
 HFIELD_BASE = 1.0  # m of solid under the deepest point of the heightfield
 SERVO_GROUP, HEAVE_GROUP, THRUST_GROUP = 0, 1, 3
+MJCF_CACHE_SIZE = 8  # scenarios whose world MJCF a process keeps
+_MJCF: dict[str, tuple[str, dict[str, bytes]]] = {}
 
 
 class Controller(Protocol):
@@ -206,9 +208,20 @@ class WorldPhysics(dm_mujoco.Physics):
         return int(sum(w.number for w in self.data.warning))
 
 
-def make_physics(scenario: Scenario, seabed: SeabedMap | None = None) -> WorldPhysics:
-    seabed = seabed or SeabedMap.from_scenario(scenario)
-    root = build_model(scenario, seabed)
-    physics = WorldPhysics.from_xml_string(root.to_xml_string(), root.get_assets())
-    physics.setup(scenario, seabed)
+def world_mjcf(scenario: Scenario) -> tuple[str, dict[str, bytes]]:
+    """The world's MJCF text and assets, written once per scenario in a process: printing the
+    seabed mesh's 90,000 numbers is most of a world's build time, and a batched env, an evaluation
+    worker or a test suite builds the same world again and again."""
+    key = repr(scenario)  # the whole scenario, seabed file name included (its depths load once per file too)
+    if key not in _MJCF:
+        while len(_MJCF) >= MJCF_CACHE_SIZE:
+            _MJCF.pop(next(iter(_MJCF)))  # the oldest
+        root = build_model(scenario, SeabedMap.from_scenario(scenario))
+        _MJCF[key] = (root.to_xml_string(), root.get_assets())
+    return _MJCF[key]
+
+
+def make_physics(scenario: Scenario) -> WorldPhysics:
+    physics = WorldPhysics.from_xml_string(*world_mjcf(scenario))
+    physics.setup(scenario, SeabedMap.from_scenario(scenario))
     return physics

@@ -82,3 +82,39 @@ def test_two_checkpoints_of_one_algorithm_get_columns_of_their_own(tmp_path):
         save_checkpoint(tmp_path / f"{name}.pt", {"algorithm": algorithm})
     names = [str(tmp_path / f"{n}.pt") for n in ("plain", "taught", "actor")] + ["greedy"]
     assert policy_labels(names) == ["ACSLA-DQN (plain)", "ACSLA-DQN (taught)", "ACSLA-DDPG", "greedy"]
+
+
+def _alive(pid: int) -> bool:
+    """Running, not a zombie left for an init that does not reap."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_killing_an_evaluation_stops_its_worker_processes(tmp_path):
+    """`kill` on `acsla evaluate` takes its workers along, mid-episode (they used to run on)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "acsla.cli", "evaluate", "--policy", "random", "--targets", "2", "--episodes", "8", "--workers", "2", "--out", str(tmp_path), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    children: set[int] = set()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        with open(f"/proc/{proc.pid}/task/{proc.pid}/children") as f:
+            children |= {int(c) for c in f.read().split()}
+        if len(children) >= 2 and (tmp_path / "curves").exists():
+            break
+        time.sleep(0.2)
+    time.sleep(5.0)  # the workers are into their first episodes (random search: about 500 steps each)
+    assert proc.poll() is None and len(children) >= 2, children
+    proc.terminate()
+    assert proc.wait(timeout=30) != 0
+    deadline = time.monotonic() + 15
+    while any(_alive(pid) for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(_alive(pid) for pid in children), [pid for pid in children if _alive(pid)]

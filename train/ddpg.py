@@ -73,9 +73,10 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         total = losses["loss_value"] + (losses["loss_actor"] if batch is not None else 0.0)  # one backward for both
         if cfg.ddpg.saturation_penalty > 0:
             total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**agent_observations(both, ("observation",))).pow(2).mean()
-        cloning = cloning_term(actor, parts) if teacher.weight > 0 else None
+        weight = teacher.weight_at(step)
+        cloning = cloning_term(actor, parts) if weight > 0 else None
         if cloning is not None:
-            total = total + teacher.weight * cloning
+            total = total + weight * cloning
         actor_opt.zero_grad()
         critic_opt.zero_grad()
         total.backward()
@@ -136,6 +137,8 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
                 losses = update(replay.sample(), experience.shown(teacher.batch))
                 window.add("loss_actor", losses["loss_actor"])
                 window.add("loss_value", losses["loss_value"])
+            if teacher.weight_end is not None:
+                window.add("teacher/weight", teacher.weight_at(step))
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 

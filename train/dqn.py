@@ -67,9 +67,10 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         nonlocal updates
         parts = [b for b in (batch, shown) if b is not None]
         value = loss(torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0])["loss"]
-        imitation = supervised_term(qnet, parts, teacher.loss, teacher.margin) if teacher.weight > 0 else None
+        weight = teacher.weight_at(step)
+        imitation = supervised_term(qnet, parts, teacher.loss, teacher.margin) if weight > 0 else None
         if imitation is not None:
-            value = value + teacher.weight * imitation
+            value = value + weight * imitation
         optimizer.zero_grad()
         value.backward()
         torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
@@ -124,6 +125,8 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         if len(replay) >= cfg.dqn.warmup:
             for _ in range(cfg.dqn.updates_per_step):
                 window.add("loss", update(replay.sample(), experience.shown(teacher.batch)))
+            if teacher.weight_end is not None:
+                window.add("teacher/weight", teacher.weight_at(step))
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 

@@ -1,5 +1,6 @@
-# About a minute of DQN on the small scenario (acsla/scenarios/small.yaml): the configuration of
-# the test that training beats random search, and of the reward ablation (train/ablate_rewards.py).
+# A few minutes of DQN on the small scenario (acsla/scenarios/small.yaml): the configuration of the
+# reward ablation (train/ablate_rewards.py), and of the tests that training beats random search (cut
+# to 600 steps) and that pretraining on demonstrations works.
 seed: 0
 env:
   scenario: small

@@ -93,7 +93,9 @@ class TeacherSettings:
     batch: int = 0  # demonstration transitions added to every RL update's batch (0: pretraining only)
     loss: str = "margin"  # DQN's supervised term: margin (DQfD's) or cross_entropy (Q-values as logits); DDPG's is the squared action gap
     margin: float = 0.8  # DQfD's l(a_E, a) for a != a_E (DQN, loss: margin)
-    weight: float = 1.0  # lambda_E: the supervised term's weight next to the TD loss
+    weight: float = 1.0  # lambda_E: the supervised term's weight next to the TD loss (pretraining and RL step 0)
+    weight_end: float | None = None  # lambda_E reached after weight_steps RL steps, linearly (None: weight throughout)
+    weight_steps: int = 0  # env steps of that anneal, counted from the first RL step
     lr: float = 1.0e-3  # Adam's learning rate while pretraining (RL then uses dqn.lr)
     dagger: bool = False  # during RL the teacher also labels every state the team visits (DAgger)
 
@@ -110,14 +112,23 @@ class TeacherSettings:
         if self.loss not in TEACHER_LOSSES:
             raise ConfigError(f"{prefix}.loss", f"must be one of {', '.join(TEACHER_LOSSES)}, got {self.loss!r}")
         _positive(prefix, lr=self.lr)
-        if self.margin < 0 or self.weight < 0:
-            raise ConfigError(f"{prefix}.margin" if self.margin < 0 else f"{prefix}.weight", "must be >= 0")
+        for name in ("margin", "weight", "weight_end"):
+            if (getattr(self, name) or 0) < 0:
+                raise ConfigError(f"{prefix}.{name}", f"must be >= 0, got {getattr(self, name)}")
+        if self.weight_end is not None and self.weight_steps < 1:
+            raise ConfigError(f"{prefix}.weight_steps", f"must be >= 1 when weight_end is set, got {self.weight_steps}")
         if self.dagger and not self.policy:
             raise ConfigError(f"{prefix}.dagger", "needs a teacher policy (teacher.policy)")
 
     @property
     def enabled(self) -> bool:
         return bool(self.policy)
+
+    def weight_at(self, step: int) -> float:
+        """lambda_E at an env step: the imitation can hand the policy over to RL (DQfD keeps it fixed)."""
+        if self.weight_end is None:
+            return self.weight
+        return self.weight + min(step / self.weight_steps, 1.0) * (self.weight_end - self.weight)
 
     def capacity(self, num_envs: int, num_auvs: int) -> int:
         """Transitions the demonstrations hold: every AUV of every scenario, every step."""
