@@ -175,7 +175,7 @@ def test_dagger_labels_are_what_the_teacher_flies_from_the_same_states():
     for _ in range(3):
         td.set(("agents", "action"), labeller.label(td))
         stepped, td = twin.step_and_maybe_reset(td)
-        labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
+        labeller.stepped(stepped)
         labelled.append(agent_transitions(stepped, list(range(twin.num_auvs))))
     labelled = torch.cat(labelled)
     assert torch.equal(labelled.get("expert"), shown.get("expert"))

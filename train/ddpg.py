@@ -126,7 +126,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
             window.add("teacher/gap_online", np.degrees(max_turn * float((labeller.label(td) - action).abs().mean())))
         stepped, td = env.step_and_maybe_reset(td)
         if labeller is not None:
-            labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
+            labeller.stepped(stepped)
         ready = nstep.push(agent_transitions(stepped, trainers))
         if ready is not None:
             replay.extend(ready)

@@ -116,7 +116,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
             window.add("teacher/agreement_online", (labeller.label(td) == action).float().mean())
         stepped, td = env.step_and_maybe_reset(td)
         if labeller is not None:
-            labeller.stepped(stepped.get(("next", "done")).reshape(-1).numpy())
+            labeller.stepped(stepped)
         ready = nstep.push(agent_transitions(stepped, trainers))
         if ready is not None:
             replay.extend(ready)

@@ -65,7 +65,7 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
         td.set(("agents", "action"), shown)
         td.set(EXPERT, shown)
         stepped, td = env.step_and_maybe_reset(td)
-        ended = stepped.get(("next", "done")).reshape(-1).numpy()
+        ended = episodes_ended(stepped)
         length += 1
         times += length[ended].astype(float).tolist()
         length[ended] = 0
@@ -170,9 +170,14 @@ class Labeller:
         td.set(EXPERT, expert)
         return expert
 
-    def stepped(self, ended: np.ndarray) -> None:
-        """The planners of the scenarios whose episode ended (and restarted) begin again."""
-        self.teacher.restart(ended)
+    def stepped(self, stepped) -> None:
+        """The planners of the scenarios whose episode ended (and restarted) in `stepped` begin again."""
+        self.teacher.restart(episodes_ended(stepped))
+
+
+def episodes_ended(stepped) -> np.ndarray:
+    """Which batched scenarios ended an episode in this env step (step_and_maybe_reset restarted them)."""
+    return stepped.get(("next", "done")).reshape(-1).numpy()
 
 
 def _strided(labelled, size: int):
