@@ -137,9 +137,14 @@ class LineOfSight:
 
 
 def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.ndarray]:
-    """Boustrophedon routes along north-south lanes, split into contiguous groups, one per AUV.
+    """Boustrophedon passes flown abreast, one route per AUV.
 
-    Without `lanes`, they lie at most `mission.lane_spacing` apart. Lanes and their ends stay
+    Each pass takes n adjacent north-south lanes, AUV i the i-th from the west; passes go from
+    west to east and alternate direction, and the last one is shifted back onto the eastern lanes
+    so that every pass is full. Neighbours thus stay one lane apart for the whole mission: the
+    lanes' spacing decides whether they can share maps (a team split into separate strips never
+    does, and its team map never converges). Fewer lanes than AUVs are re-spaced to one lane per
+    AUV. Without `lanes`, they lie at most `mission.lane_spacing` apart. Lanes and their ends stay
     inside the boundary margin, where no heading is turned back by the guard.
     """
     sx, sy = scenario.region.size
@@ -151,14 +156,13 @@ def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.
     lanes = np.clip(np.asarray(lanes, dtype=float), inset, sx - inset)
     if len(lanes) < n:
         lanes = np.linspace(lanes.min(), lanes.max(), n) if len(lanes) > 1 else np.linspace(inset, sx - inset, n)
-    routes = []
-    for group in np.array_split(lanes, n):
-        points = []
-        for k, x in enumerate(group):
-            ys = (inset, sy - inset) if k % 2 == 0 else (sy - inset, inset)
-            points += [(x, ys[0]), (x, ys[1])]
-        routes.append(np.array(points))
-    return routes
+    passes = [min(p * n, len(lanes) - n) for p in range(-(-len(lanes) // n))]  # first lane of each pass
+    routes: list[list[tuple[float, float]]] = [[] for _ in range(n)]
+    for p, first in enumerate(passes):
+        ys = (inset, sy - inset) if p % 2 == 0 else (sy - inset, inset)
+        for i, route in enumerate(routes):
+            route += [(lanes[first + i], ys[0]), (lanes[first + i], ys[1])]
+    return [np.array(r) for r in routes]
 
 
 def mission_routes(scenario: Scenario) -> list[np.ndarray]:

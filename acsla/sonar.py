@@ -74,6 +74,14 @@ class Sonar:
         self.sensing_radius = scenario.team.sensing_radius
         self.cos_cone = np.cos(np.radians(self.cfg.cone_half_angle_deg))
         self.cutoff = self.cfg.d_max + self.cfg.occlusion_tolerance
+        # The cells that can lie within R_s of a point, as column and row offsets from the point's
+        # own cell: the tests then run on this window instead of the whole grid (the same cells
+        # result). A cell's sample point has its column's x and its row's y.
+        nx, ny = scenario.region.cells
+        self._column_x = self.cell_points[:nx, 0].copy()
+        self._row_y = self.cell_points[::nx, 1].copy()
+        self._floor = self.cell_points[:, 2].reshape(ny, nx).copy()
+        self._reach = [np.arange(-r, r + 1) for r in (int(np.ceil(self.sensing_radius / size)) + 2 for size in scenario.region.cell_size)]
         self.target_cells = np.zeros(0, dtype=int)
         self.truth = np.zeros(self.num_cells, dtype=bool)
         self._geom_cell = np.full(physics.model.ngeom, -1)  # target geom -> its cell
@@ -87,12 +95,22 @@ class Sonar:
         self._geom_cell[self.physics.target_geom] = self.target_cells
 
     def candidates(self, origins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(AUV, cell) pairs inside the sensing radius and the cone, as two index arrays."""
-        delta = self.cell_points[None, :, :] - origins[:, None, :]  # (N, C, 3)
-        horizontal = np.hypot(delta[..., 0], delta[..., 1])
-        slant = np.linalg.norm(delta, axis=-1)
-        inside = (horizontal <= self.sensing_radius) & (-delta[..., 2] >= self.cos_cone * slant) & (slant <= self.cutoff)
-        return np.nonzero(inside)
+        """(AUV, cell) pairs inside the sensing radius and the cone, as two index arrays sorted by
+        AUV, then cell. `origins` may be any points (M, 3): the planners ask about future ones."""
+        nx, ny = self.region.cells
+        dx, dy = self.region.cell_size
+        ix = np.floor(origins[:, 0] / dx).astype(int)[:, None] + self._reach[0]  # (M, Wx)
+        iy = np.floor(origins[:, 1] / dy).astype(int)[:, None] + self._reach[1]  # (M, Wy)
+        ix_ok, iy_ok = (ix >= 0) & (ix < nx), (iy >= 0) & (iy < ny)
+        ix, iy = np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1)
+        ex = (self._column_x[ix] - origins[:, :1])[:, None, :]  # (M, 1, Wx)
+        ey = (self._row_y[iy] - origins[:, 1:2])[:, :, None]  # (M, Wy, 1)
+        ez = self._floor[iy[:, :, None], ix[:, None, :]] - origins[:, 2, None, None]  # (M, Wy, Wx)
+        horizontal = np.hypot(ex, ey)
+        slant = np.sqrt(ex * ex + ey * ey + ez * ez)
+        inside = ix_ok[:, None, :] & iy_ok[:, :, None] & (horizontal <= self.sensing_radius) & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
+        auv, row, column = np.nonzero(inside)
+        return auv, iy[auv, row] * nx + ix[auv, column]
 
     def cast(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach."""

@@ -70,6 +70,25 @@ def test_observed_cells_lie_inside_radius_cone_and_range():
         assert below[i] in scan.cell[scan.auv == i]
 
 
+@pytest.mark.parametrize("name", ["paper", "small"])
+def test_candidates_from_the_window_equal_those_from_the_whole_grid(name):
+    """Sonar.candidates only tests the cells around each point; the planners ask about points
+    anywhere, off the region too. The pairs must be exactly those of the whole-grid test."""
+    sonar = World(load_scenario(name)).sonar
+    rng = np.random.default_rng(3)
+    sx, sy = sonar.region.size
+    for _ in range(20):
+        o = np.column_stack([rng.uniform(-8, sx + 8, 40), rng.uniform(-8, sy + 8, 40), rng.uniform(-4, 0, 40)])
+        delta = sonar.cell_points[None] - o[:, None]
+        slant = np.linalg.norm(delta, axis=-1)
+        inside = (np.hypot(delta[..., 0], delta[..., 1]) <= sonar.sensing_radius) & (-delta[..., 2] >= sonar.cos_cone * slant) & (slant <= sonar.cutoff)
+        expected = np.nonzero(inside)
+        got = sonar.candidates(o)
+        assert expected[0].size > 0
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+
+
 def test_overlapping_footprints_are_observed_by_each_auv():
     w = world_at([[10.0, 10.0], [13.0, 10.0]])
     scan = w.scan()

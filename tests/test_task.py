@@ -85,6 +85,19 @@ def test_lawnmower_puts_every_cell_inside_some_footprint():
     assert seen.all()
 
 
+def test_a_three_auv_lawnmower_keeps_in_contact_and_finishes():
+    """With 3 AUVs the swath-spaced lanes lie 10.3 m apart, beyond R_c = 8 m: flown one per AUV
+    the team never shared a map, its team map never converged and every episode ran to k_max.
+    The lanes are re-spaced to lane_overlap x R_c and flown abreast in passes."""
+    overrides = {"team.num_auvs": 3, "fusion.mode": "exact_once", "episode.k_max": 400}
+    scenario = load_scenario("paper", **overrides)
+    task = CooperativeSearch(scenario)
+    lanes = lane_positions(scenario, task.world.seabed, scenario.team.depth + 0.14)
+    assert np.diff(lanes).max() <= scenario.planners.lane_overlap * scenario.team.communication_radius + 1e-9
+    env, step, *_ = run("lawnmower", **overrides)
+    assert not env.task.truncated and env.task.episode_summary()["accuracy"] == 1.0
+
+
 def test_seed_names_the_same_episode_everywhere():
     """make_env(seed=s), evaluation's episode s and a reused env reseeded to s agree; nothing of a
     previous episode (a drop-out, link losses) leaks into the next."""

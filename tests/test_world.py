@@ -79,6 +79,21 @@ def test_lane_routes_cover_the_region_inside_the_margin():
     assert np.diff(xs).max() <= s.mission.lane_spacing + 1e-9
 
 
+@pytest.mark.parametrize("num_auvs", [1, 2, 3, 5])
+def test_lane_routes_fly_every_lane_abreast(num_auvs):
+    """Every pass is full, its AUVs on adjacent lanes at the same end, and every lane is flown."""
+    s = load_scenario("paper", **{"team.num_auvs": num_auvs})
+    lanes = np.linspace(3.0, 22.0, 7)
+    routes = lane_routes(s, lanes)
+    assert len(routes) == num_auvs and len({len(r) for r in routes}) == 1
+    points = np.stack(routes)  # (AUV, waypoint, xy)
+    column = np.searchsorted(lanes, points[..., 0] - 1e-9)  # each waypoint's lane
+    assert np.allclose(lanes[column], points[..., 0])
+    assert (np.diff(column, axis=0) == 1).all()  # neighbours one lane apart, west to east
+    assert np.allclose(points[..., 1], points[:1, :, 1])  # all at the same end of their lanes
+    assert set(column.ravel()) == set(range(len(lanes)))
+
+
 def test_wrap():
     assert wrap(np.array([np.pi, -np.pi, 3 * np.pi, 0.1]))== pytest.approx([-np.pi, -np.pi, -np.pi, 0.1])
 

@@ -58,13 +58,21 @@ class GreedyInformation:
         claimed = np.zeros(c, dtype=bool)
         desired = view.headings.copy()
         undecided = (view.P > sc.belief.p_minus) & (view.P < sc.belief.p_plus)
-        for i in np.flatnonzero(view.active):  # a loop over AUVs (<= 8)
-            points = self._predicted_sonar(view.positions[i, :2], view.headings[i], sonar[i])
-            inside = ((points[..., :2] >= 0) & (points[..., :2] <= self.size)).all(axis=(1, 2))
-            origin, cell, p_d, p_f = self.task.expected_footprint(points.reshape(-1, 3))
+        active = np.flatnonzero(view.active)
+        if active.size == 0:
+            return steer(view, desired, sc)
+        # Every active AUV's predicted looks in one footprint query (claims do not change them).
+        points = np.stack([self._predicted_sonar(view.positions[i, :2], view.headings[i], sonar[i]) for i in active])  # (A, K, H, 3)
+        origin, cells, p_ds, p_fs = self.task.expected_footprint(points.reshape(-1, 3))
+        looks = points.shape[1] * points.shape[2]
+        bounds = np.searchsorted(origin, np.arange(len(active) + 1) * looks)
+        for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims cells for the next
+            inside = ((points[a, ..., :2] >= 0) & (points[a, ..., :2] <= self.size)).all(axis=(1, 2))
+            part = slice(bounds[a], bounds[a + 1])
+            cell, p_d, p_f = cells[part], p_ds[part], p_fs[part]
             info = np.where(claimed[cell], 0.0, look_information(view.P[i, cell], p_d, p_f))
             best = np.zeros((k, c))
-            np.maximum.at(best, (origin // sc.planners.greedy_horizon, cell), info)
+            np.maximum.at(best, ((origin[part] - a * looks) // sc.planners.greedy_horizon, cell), info)
             gain = np.where(inside, best.sum(axis=1), -np.inf)
             choice = int(gain.argmax())
             if gain[choice] >= sc.planners.greedy_min_gain:

@@ -1,5 +1,6 @@
-"""Lawnmower coverage: north-south lanes spaced by the sonar's swath at the local depth, split
-among the AUVs, flown by the world layer's line-of-sight guidance."""
+"""Lawnmower coverage: north-south lanes spaced by the sonar's swath at the local depth, flown
+abreast by the team in boustrophedon passes (autopilot.lane_routes) under the world layer's
+line-of-sight guidance."""
 from __future__ import annotations
 
 import math
@@ -28,7 +29,12 @@ def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
 
 
 def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) -> np.ndarray:
-    """Lane x positions from west to east, each spaced by the narrower of the two swaths."""
+    """Lane x positions from west to east, each spaced by the narrower of the two swaths.
+
+    A team flies its lanes abreast, so neighbouring AUVs are one lane apart: where the swath is
+    wider than the communication range allows, the lanes are re-spaced evenly to at most
+    lane_overlap x R_c, or the AUVs would never share a map.
+    """
     sx, sy = scenario.region.size
     ys = np.linspace(0, sy, 101)
 
@@ -43,6 +49,9 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
         x = lanes[-1]
         step = overlap * (half(x) + half(min(x + half(x), sx)))
         lanes.append(min(x + step, sx - margin))
+    link = overlap * scenario.team.communication_radius
+    if scenario.team.num_auvs > 1 and len(lanes) > 1 and np.diff(lanes).max() > link:
+        lanes = np.linspace(lanes[0], lanes[-1], int(np.ceil((lanes[-1] - lanes[0]) / link)) + 1)
     return np.array(lanes)
 
 
