@@ -153,10 +153,10 @@ def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.
     if lanes is None:
         count = max(int(np.ceil((sx - 2 * inset) / scenario.mission.lane_spacing)) + 1, n)
         lanes = np.linspace(inset, sx - inset, count)
-    lanes = np.clip(np.asarray(lanes, dtype=float), inset, sx - inset)
+    lanes = np.sort(np.clip(np.asarray(lanes, dtype=float), inset, sx - inset))
     if len(lanes) < n:
         lanes = np.linspace(lanes.min(), lanes.max(), n) if len(lanes) > 1 else np.linspace(inset, sx - inset, n)
-    passes = [min(p * n, len(lanes) - n) for p in range(-(-len(lanes) // n))]  # first lane of each pass
+    passes = [min(p * n, len(lanes) - n) for p in range(int(np.ceil(len(lanes) / n)))]  # first lane of each pass
     routes: list[list[tuple[float, float]]] = [[] for _ in range(n)]
     for p, first in enumerate(passes):
         ys = (inset, sy - inset) if p % 2 == 0 else (sy - inset, inset)

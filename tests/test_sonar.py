@@ -70,11 +70,12 @@ def test_observed_cells_lie_inside_radius_cone_and_range():
         assert below[i] in scan.cell[scan.auv == i]
 
 
-@pytest.mark.parametrize("name", ["paper", "small"])
-def test_candidates_from_the_window_equal_those_from_the_whole_grid(name):
+@pytest.mark.parametrize("name, overrides", [("paper", {}), ("small", {}), ("paper", {"region.cells": [7, 40]})])
+def test_candidates_from_the_window_equal_those_from_the_whole_grid(name, overrides):
     """Sonar.candidates only tests the cells around each point; the planners ask about points
-    anywhere, off the region too. The pairs must be exactly those of the whole-grid test."""
-    sonar = World(load_scenario(name)).sonar
+    anywhere, off the region too. The pairs must be exactly those of the whole-grid test, also
+    on a grid whose cells are not square."""
+    sonar = World(load_scenario(name, overrides)).sonar
     rng = np.random.default_rng(3)
     sx, sy = sonar.region.size
     for _ in range(20):

@@ -7,7 +7,7 @@ from dm_env import test_utils
 from acsla.belief import scan_increments
 from acsla.grid import cell_index
 from acsla.policies import BASELINES, make_policy
-from acsla.policies.lawnmower import lane_positions
+from acsla.policies.lawnmower import lane_positions, swath_half_width
 from acsla.scenario import load_scenario
 from acsla.task import CooperativeSearch, make_env
 
@@ -91,11 +91,31 @@ def test_a_three_auv_lawnmower_keeps_in_contact_and_finishes():
     The lanes are re-spaced to lane_overlap x R_c and flown abreast in passes."""
     overrides = {"team.num_auvs": 3, "fusion.mode": "exact_once", "episode.k_max": 400}
     scenario = load_scenario("paper", **overrides)
-    task = CooperativeSearch(scenario)
-    lanes = lane_positions(scenario, task.world.seabed, scenario.team.depth + 0.14)
-    assert np.diff(lanes).max() <= scenario.planners.lane_overlap * scenario.team.communication_radius + 1e-9
+    lawnmower = make_policy("lawnmower", np.random.default_rng(0))
+    lawnmower.reset(CooperativeSearch(scenario))
+    assert np.diff(lawnmower.lanes).max() <= scenario.planners.lane_overlap * scenario.team.communication_radius + 1e-9
     env, step, *_ = run("lawnmower", **overrides)
     assert not env.task.truncated and env.task.episode_summary()["accuracy"] == 1.0
+
+
+def test_lanes_respaced_for_contact_keep_the_swath_overlap():
+    """Re-spacing the lanes for R_c must not widen a gap beyond what the swaths on both sides
+    cover (a narrow 40-degree cone puts the lanes 4.6 m apart in the shallow west)."""
+    scenario = load_scenario("paper", **{"team.num_auvs": 3, "sonar.cone_half_angle_deg": 40.0})
+    task = CooperativeSearch(scenario)
+    lawnmower = make_policy("lawnmower", np.random.default_rng(0))
+    lawnmower.reset(task)
+    ys = np.linspace(0, 25, 101)
+    sonar_depth = float(-task.world.physics.sonar_origins()[:, 2].mean())
+
+    def half(x):
+        return swath_half_width(scenario, task.world.seabed.depth_at(np.full_like(ys, x), ys) - sonar_depth).min()
+
+    lanes = lawnmower.lanes
+    gaps = np.diff(lanes)
+    assert gaps.max() <= scenario.planners.lane_overlap * scenario.team.communication_radius + 1e-9
+    allowed = [scenario.planners.lane_overlap * (half(a) + half(min(a + half(a), 25.0))) for a in lanes[:-1]]
+    assert (gaps <= np.array(allowed) + 1e-9).all()
 
 
 def test_seed_names_the_same_episode_everywhere():

@@ -79,18 +79,25 @@ def test_lane_routes_cover_the_region_inside_the_margin():
     assert np.diff(xs).max() <= s.mission.lane_spacing + 1e-9
 
 
-@pytest.mark.parametrize("num_auvs", [1, 2, 3, 5])
+@pytest.mark.parametrize("num_auvs", [1, 2, 3, 5, 7, 8])
 def test_lane_routes_fly_every_lane_abreast(num_auvs):
-    """Every pass is full, its AUVs on adjacent lanes at the same end, and every lane is flown."""
+    """Every pass is full, its AUVs on adjacent lanes at the same end; passes go west to east
+    and alternate direction; every lane is flown (fewer lanes than AUVs: one lane per AUV)."""
     s = load_scenario("paper", **{"team.num_auvs": num_auvs})
-    lanes = np.linspace(3.0, 22.0, 7)
-    routes = lane_routes(s, lanes)
+    given = np.linspace(3.0, 22.0, 7)
+    routes = lane_routes(s, given[::-1])  # in any order
+    lanes = given if len(given) >= num_auvs else np.linspace(3.0, 22.0, num_auvs)
     assert len(routes) == num_auvs and len({len(r) for r in routes}) == 1
     points = np.stack(routes)  # (AUV, waypoint, xy)
-    column = np.searchsorted(lanes, points[..., 0] - 1e-9)  # each waypoint's lane
+    column = np.abs(points[..., :1] - lanes).argmin(axis=-1)  # each waypoint's lane
     assert np.allclose(lanes[column], points[..., 0])
     assert (np.diff(column, axis=0) == 1).all()  # neighbours one lane apart, west to east
+    assert (np.diff(column, axis=1) >= 0).all()  # passes go east
     assert np.allclose(points[..., 1], points[:1, :, 1])  # all at the same end of their lanes
+    m, top = s.team.boundary_margin, 25 - s.team.boundary_margin
+    passes = len(routes[0]) // 2
+    ends = np.array([(m, top) if p % 2 == 0 else (top, m) for p in range(passes)]).ravel()
+    assert np.allclose(points[0, :, 1], ends)  # north, south, north, ...
     assert set(column.ravel()) == set(range(len(lanes)))
 
 

@@ -33,7 +33,8 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
 
     A team flies its lanes abreast, so neighbouring AUVs are one lane apart: where the swath is
     wider than the communication range allows, the lanes are re-spaced evenly to at most
-    lane_overlap x R_c, or the AUVs would never share a map.
+    lane_overlap x R_c (or the AUVs would never share a map), and to no more than the swaths
+    allow anywhere along the way.
     """
     sx, sy = scenario.region.size
     ys = np.linspace(0, sy, 101)
@@ -43,15 +44,22 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
         return max(float(swath_half_width(scenario, depth - sonar_depth).min()), 0.5 * min(scenario.region.cell_size))
 
     overlap = scenario.planners.lane_overlap
+
+    def step(x: float) -> float:  # the widest gap to the next lane that the two swaths cover
+        return overlap * (half(x) + half(min(x + half(x), sx)))
+
     margin = scenario.team.boundary_margin
     lanes = [min(max(margin, half(0.0)), sx - margin)]
     while lanes[-1] + half(lanes[-1]) < sx and lanes[-1] < sx - margin:
-        x = lanes[-1]
-        step = overlap * (half(x) + half(min(x + half(x), sx)))
-        lanes.append(min(x + step, sx - margin))
+        lanes.append(min(lanes[-1] + step(lanes[-1]), sx - margin))
     link = overlap * scenario.team.communication_radius
     if scenario.team.num_auvs > 1 and len(lanes) > 1 and np.diff(lanes).max() > link:
-        lanes = np.linspace(lanes[0], lanes[-1], int(np.ceil((lanes[-1] - lanes[0]) / link)) + 1)
+        count = int(np.ceil((lanes[-1] - lanes[0]) / link)) + 1
+        while True:  # ends: step(x) >= lane_overlap x one cell
+            even = np.linspace(lanes[0], lanes[-1], count)
+            if all(b - a <= step(a) + 1e-9 for a, b in zip(even[:-1], even[1:])):
+                return even
+            count += 1
     return np.array(lanes)
 
 
