@@ -81,7 +81,8 @@ class Sonar:
         self._column_x = self.cell_points[:nx, 0].copy()
         self._row_y = self.cell_points[::nx, 1].copy()
         self._floor = self.cell_points[:, 2].reshape(ny, nx).copy()
-        self._reach = [np.arange(-r, r + 1) for r in (int(np.ceil(self.sensing_radius / size)) + 1 for size in scenario.region.cell_size)]
+        reach = [int(np.ceil(self.sensing_radius / size)) + 1 for size in scenario.region.cell_size]  # cells, x and y
+        self._reach = [np.arange(-r, r + 1) for r in reach]
         self.target_cells = np.zeros(0, dtype=int)
         self.truth = np.zeros(self.num_cells, dtype=bool)
         self._geom_cell = np.full(physics.model.ngeom, -1)  # target geom -> its cell

@@ -66,14 +66,14 @@ class GreedyInformation:
         origin, cells, p_ds, p_fs = self.task.expected_footprint(points.reshape(-1, 3))
         looks = points.shape[1] * points.shape[2]
         bounds = np.searchsorted(origin, np.arange(len(active) + 1) * looks)
+        inside = ((points[..., :2] >= 0) & (points[..., :2] <= self.size)).all(axis=(2, 3))  # (A, K) turns that stay in the region
         for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims cells for the next
-            inside = ((points[a, ..., :2] >= 0) & (points[a, ..., :2] <= self.size)).all(axis=(1, 2))
             part = slice(bounds[a], bounds[a + 1])
             cell, p_d, p_f = cells[part], p_ds[part], p_fs[part]
             info = np.where(claimed[cell], 0.0, look_information(view.P[i, cell], p_d, p_f))
             best = np.zeros((k, c))
             np.maximum.at(best, ((origin[part] - a * looks) // sc.planners.greedy_horizon, cell), info)
-            gain = np.where(inside, best.sum(axis=1), -np.inf)
+            gain = np.where(inside[a], best.sum(axis=1), -np.inf)
             choice = int(gain.argmax())
             if gain[choice] >= sc.planners.greedy_min_gain:
                 desired[i] = view.headings[i] + self.turns[choice]
