@@ -144,14 +144,16 @@ def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.
     so that every pass is full. Neighbours thus stay one lane apart for the whole mission: the
     lanes' spacing decides whether they can share maps (a team split into separate strips never
     does, and its team map never converges). Fewer lanes than AUVs are re-spaced to one lane per
-    AUV. Without `lanes`, they lie at most `mission.lane_spacing` apart. Lanes and their ends stay
-    inside the boundary margin, where no heading is turned back by the guard.
+    AUV. Without `lanes`, they lie at most `mission.lane_spacing` apart, and with more than one
+    AUV at most R_c (a wider spacing would keep the team from ever sharing). Lanes and their ends
+    stay inside the boundary margin, where no heading is turned back by the guard.
     """
     sx, sy = scenario.region.size
     n = scenario.team.num_auvs
     inset = scenario.team.boundary_margin
     if lanes is None:
-        count = max(int(np.ceil((sx - 2 * inset) / scenario.mission.lane_spacing)) + 1, n)
+        spacing = scenario.mission.lane_spacing if n == 1 else min(scenario.mission.lane_spacing, scenario.team.communication_radius)
+        count = max(int(np.ceil((sx - 2 * inset) / spacing)) + 1, n)
         lanes = np.linspace(inset, sx - inset, count)
     lanes = np.sort(np.clip(np.asarray(lanes, dtype=float), inset, sx - inset))
     if len(lanes) < n:
