@@ -252,6 +252,37 @@ def details(rows: list[dict[str, Any]], policies: list[str]) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+REFERENCE = "greedy"  # the strong baseline every other policy is paired against in details.md
+
+
+def paired(rows: list[dict[str, Any]], policies: list[str], reference: str = REFERENCE) -> str:
+    """Each policy's search time minus the reference's on the same seeds. Episode e of every cell
+    has the same target layout, so the difference cancels most of the layouts' spread, and its
+    s.e. is what decides whether two close policies differ. "all" pools a team size's targets."""
+    times = {(r["policy"], r["num_auvs"], r["targets"], r["seed"]): r["search_time"] for r in rows}
+    configs = sorted({(r["num_auvs"], r["targets"]) for r in rows})
+
+    def line(n: int, t: int | str, p: str, diff: list[float]) -> str:
+        mean, se = mean_se(diff)
+        return f"| {n} | {t} | {p} | {len(diff)} | {mean:+.1f} ± {se:.1f} | {100 * np.mean(np.asarray(diff) < 0):.0f}% |"
+
+    lines = []
+    for p in (p for p in policies if p != reference):
+        for n in sorted({n for n, _ in configs}):
+            pooled, cells = [], 0
+            for t in (t for m, t in configs if m == n):
+                diff = [times[(p, n, t, s)] - base for (q, m, u, s), base in times.items() if (q, m, u) == (reference, n, t) and (p, n, t, s) in times]
+                if diff:
+                    lines.append(line(n, t, p, diff))
+                    pooled, cells = pooled + diff, cells + 1
+            if cells > 1:
+                lines.append(line(n, "all", p, pooled))
+    if not lines:
+        return ""
+    head = f"| AUVs | targets | policy | paired episodes | search time minus {reference}'s | faster than {reference} in |\n|" + "---|" * 6 + "\n"
+    return head + "\n".join(lines) + "\n"
+
+
 def entropy_curves(out: Path, rows: list[dict[str, Any]], k_max: int) -> dict[tuple, np.ndarray]:
     """Mean team entropy per step per (policy, targets, AUVs); a finished episode keeps its last value."""
     groups: dict[tuple, list[np.ndarray]] = {}
@@ -292,7 +323,8 @@ def report(out: Path, rows: list[dict[str, Any]], scenario, policies: list[str],
     shown = relabel(rows)
     text = "\n".join(f"### {n} AUVs, fusion {scenario.fusion.mode}: mean search time ± s.e. (accuracy ± s.e.), {episodes} episodes per cell\n\n" + table1(shown, labels, n) for n in num_auvs)
     (out / "table1.md").write_text(text)
-    (out / "details.md").write_text(details(shown, labels))
+    comparison = paired(shown, labels)
+    (out / "details.md").write_text(details(shown, labels) + (f"\nPaired on seeds (negative: faster than {REFERENCE}):\n\n" + comparison if comparison else ""))
     named = {(labels[policies.index(k[0])], *k[1:]): v for k, v in curves.items() if k[0] in policies}
     first = num_auvs[0]
     entropy_plot({k: v for k, v in named.items() if k[2] == first}, out / "entropy.png", "targets", f"Team-map entropy, {first} AUVs (mean of {episodes} episodes)")

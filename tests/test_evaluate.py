@@ -4,7 +4,7 @@ import csv
 import numpy as np
 
 from acsla.cli import main
-from acsla.evaluate import Job, evaluate, mean_se, read_rows, run_episode, table1
+from acsla.evaluate import Job, evaluate, mean_se, paired, read_rows, run_episode, table1
 from acsla.scenario import load_scenario
 
 QUICK = ["--set", "episode.k_max=20", "--no-progress"]
@@ -31,6 +31,7 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     assert len(rows) == 8 and {r["seed"] for r in rows} == {0, 1}
     for name in ("table1.md", "details.md", "entropy.png", "final_map.png"):
         assert (out / name).stat().st_size > 0
+    assert "| 4 | all | lawnmower | 4 |" in (out / "details.md").read_text()  # paired with greedy
     # a rerun finds everything done and appends nothing
     assert main(args) == 0
     assert f"for 0 episodes (2 workers), 8 more were already in {out}" in capsys.readouterr().out
@@ -72,6 +73,21 @@ def test_table1_layout():
     assert text.splitlines()[0] == "| targets | a | b |"
     assert "| 2 | 100 ± 0 (100.0 ± 0.0%) | 300 ± 0 (50.0 ± 0.0%) |" in text
     assert mean_se([1.0, 3.0]) == (2.0, 1.0)
+
+
+def test_paired_differences_against_greedy():
+    """Differences are taken seed by seed (a seed without a greedy episode is left out), and
+    "all" pools the target counts of one team size."""
+    greedy = {(2, 0): 100.0, (2, 1): 120.0, (2, 2): 90.0, (3, 0): 130.0, (3, 1): 110.0}
+    other = {(2, 0): 90.0, (2, 1): 126.0, (2, 2): 86.0, (2, 3): 50.0, (3, 0): 120.0, (3, 1): 100.0}
+    rows = [{"policy": p, "targets": t, "num_auvs": 4, "seed": s, "search_time": st} for p, times in (("greedy", greedy), ("a", other)) for (t, s), st in times.items()]
+    lines = paired(rows, ["a", "greedy"]).splitlines()
+    assert lines[0] == "| AUVs | targets | policy | paired episodes | search time minus greedy's | faster than greedy in |"
+    se2 = np.std([-10.0, 6.0, -4.0], ddof=1) / np.sqrt(3)
+    assert lines[2] == f"| 4 | 2 | a | 3 | -2.7 ± {se2:.1f} | 67% |"
+    assert lines[3] == "| 4 | 3 | a | 2 | -10.0 ± 0.0 | 100% |"
+    assert lines[4].startswith("| 4 | all | a | 5 | -5.6 ± ") and lines[4].endswith(" | 80% |")
+    assert paired([r for r in rows if r["policy"] == "a"], ["a"]) == ""  # no greedy: no comparison
 
 
 def test_two_checkpoints_of_one_algorithm_get_columns_of_their_own(tmp_path):
