@@ -192,7 +192,7 @@ class Autopilot:
 class Mission:
     # Waypoints per AUV ([[x, y], ...] each); null: lanes across the region split among the AUVs.
     waypoints: list[list[tuple[float, float]]] | None = None
-    lane_spacing: float = 5.0  # m between lanes of the default pattern (at most team.communication_radius with 2+ AUVs)
+    lane_spacing: float = 5.0  # m between lanes of the default pattern (with 2+ AUVs at most planners.lane_overlap x R_c)
     acceptance_radius: float = 1.0  # m; a waypoint this close counts as reached
     lookahead: float = 2.0  # m, line-of-sight look-ahead distance
 

@@ -79,13 +79,15 @@ def test_lane_routes_cover_the_region_inside_the_margin():
     assert np.diff(xs).max() <= s.mission.lane_spacing + 1e-9
 
 
-@pytest.mark.parametrize(("num_auvs", "widest"), [(1, 12.0), (3, 8.0)])
-def test_default_lanes_stay_within_communication_range(num_auvs, widest):
-    """A lane spacing beyond R_c would split a team into strips that never share maps; one AUV
-    flies the spacing it is given."""
+@pytest.mark.parametrize("num_auvs", [1, 3])
+def test_default_lanes_stay_within_communication_range(num_auvs):
+    """A lane spacing beyond R_c would split a team into strips that never share maps: the lanes
+    are as few as lane_overlap x R_c allows. One AUV flies the spacing it is given."""
     s = load_scenario("paper", **{"team.num_auvs": num_auvs, "mission.lane_spacing": 12.0})
+    widest = 12.0 if num_auvs == 1 else s.planners.lane_overlap * s.team.communication_radius
     xs = np.unique(np.concatenate(lane_routes(s))[:, 0])
-    assert np.diff(xs).max() <= widest + 1e-9 and np.diff(xs).max() > widest - 3.0
+    assert np.diff(xs).max() <= widest + 1e-9
+    assert (xs[-1] - xs[0]) / (len(xs) - 2) > widest  # one lane fewer would leave a wider gap
 
 
 @pytest.mark.parametrize("num_auvs", [1, 2, 3, 5, 7, 8])
