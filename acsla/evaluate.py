@@ -259,7 +259,7 @@ def paired(rows: list[dict[str, Any]], policies: list[str], reference: str = REF
     """Each policy's search time minus the reference's on the same seeds. Episode e of every cell
     has the same target layout, so the difference cancels most of the layouts' spread, and its
     s.e. is what decides whether two close policies differ. "all" pools a team size's targets."""
-    times = {(r["policy"], r["num_auvs"], r["targets"], r["seed"]): r["search_time"] for r in rows}
+    base = {(r["num_auvs"], r["targets"], r["seed"]): r["search_time"] for r in rows if r["policy"] == reference}
     configs = sorted({(r["num_auvs"], r["targets"]) for r in rows})
 
     def line(n: int, t: int | str, p: str, diff: list[float]) -> str:
@@ -271,7 +271,7 @@ def paired(rows: list[dict[str, Any]], policies: list[str], reference: str = REF
         for n in sorted({n for n, _ in configs}):
             pooled, cells = [], 0
             for t in (t for m, t in configs if m == n):
-                diff = [times[(p, n, t, s)] - base for (q, m, u, s), base in times.items() if (q, m, u) == (reference, n, t) and (p, n, t, s) in times]
+                diff = [r["search_time"] - base[(n, t, r["seed"])] for r in rows if (r["policy"], r["num_auvs"], r["targets"]) == (p, n, t) and (n, t, r["seed"]) in base]
                 if diff:
                     lines.append(line(n, t, p, diff))
                     pooled, cells = pooled + diff, cells + 1
