@@ -97,9 +97,9 @@ class Autopilot:
         p = self.physics
         error = wrap(self.nominal - p.auv_headings())
         time_to_go = max(self.ticks_per_step - self.tick, 1) * self.control_period
-        yaw_rate = np.clip(error / time_to_go, -self.max_rate, self.max_rate)
+        yaw_rate = np.minimum(np.maximum(error / time_to_go, -self.max_rate), self.max_rate)  # np.clip costs more than the rest on 4 AUVs
         self.tick += 1
-        heave = np.clip(self.depth_gain * (p.auv_depths() - self.depth), -self.max_heave_rate, self.max_heave_rate)
+        heave = np.minimum(np.maximum(self.depth_gain * (p.auv_depths() - self.depth), -self.max_heave_rate), self.max_heave_rate)
         p.set_servo_setpoints(np.where(self.active, self.speed, 0.0), np.where(self.active, yaw_rate, 0.0), heave)
 
 

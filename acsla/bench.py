@@ -7,7 +7,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from acsla.scenario import Scenario
+from acsla.scenario import Scenario, load_scenario
 from acsla.simulation import World
 from acsla.world import SONAR_GEOM_GROUPS
 
@@ -31,14 +31,22 @@ def _world_round(world: World, commands: np.ndarray) -> float:
     return (time.perf_counter() - start) / len(commands)
 
 
+def reference_twin(scenario: Scenario) -> Scenario:
+    """The same scenario flown with the reference physics (implicitfast at 10 ms), the setting the
+    fast default replaced: the benchmarks time both in one run."""
+    return load_scenario(scenario, {"physics.preset": "reference"})
+
+
 def bench_world(scenario: Scenario, steps: int = 200, repeats: int = 5, seed: int = 0, out=print) -> dict[str, float]:
-    """World step (physics substeps + autopilot + sonar) against the raw MuJoCo floor.
+    """World step (physics substeps + autopilot + sonar) of the scenario's physics setting, of the
+    reference setting, and the raw MuJoCo floor of the scenario's setting, in one interleaved run.
 
     The floor runs on a copy of the same MjData: mj_step for the same substeps, then the same
-    rays through mj_multiRay (one call per AUV, as rays from one origin share a call). Both loops
-    fly the same random heading changes.
+    rays through mj_multiRay (one call per AUV, as rays from one origin share a call). The world
+    loops fly the same random heading changes.
     """
     world = World(scenario, seed=seed)
+    reference = World(reference_twin(scenario), seed=seed)
     rng = np.random.default_rng(seed)
     turn = scenario.team.max_turn
     commands = rng.uniform(-turn, turn, size=(max(steps, 10), world.num_auvs))
@@ -72,11 +80,14 @@ def bench_world(scenario: Scenario, steps: int = 200, repeats: int = 5, seed: in
                 lo += n
         return (time.perf_counter() - start) / steps
 
-    best = _interleaved({"world": lambda: _world_round(world, commands[:steps]), "floor": floor_round}, repeats)
-    w, f = best["world"], best["floor"]
-    figures = {"world_ms": w * 1e3, "floor_ms": f * 1e3, "ratio": w / f, "rays": rays, "auvs": world.num_auvs, "substeps": substeps}
-    out(f"scenario {scenario.name}: {world.num_auvs} AUVs, {substeps} substeps of {scenario.physics.timestep * 1e3:g} ms, ~{rays} sonar rays per step")
-    out(f"world step (physics + autopilot + sonar): {w * 1e3:.3f} ms")
+    rounds = {"world": lambda: _world_round(world, commands[:steps]), "reference": lambda: _world_round(reference, commands[:steps]), "floor": floor_round}
+    best = _interleaved(rounds, repeats)
+    w, r, f = best["world"], best["reference"], best["floor"]
+    figures = {"world_ms": w * 1e3, "reference_ms": r * 1e3, "speedup": r / w, "floor_ms": f * 1e3, "ratio": w / f, "rays": rays, "auvs": world.num_auvs, "substeps": substeps}
+    ph, ref = scenario.physics, reference.scenario.physics
+    out(f"scenario {scenario.name}: {world.num_auvs} AUVs, ~{rays} sonar rays per step")
+    out(f"physics {ph.preset}: {ph.integrator}, {substeps} substeps of {ph.timestep * 1e3:g} ms   reference: {ref.integrator}, {ref.substeps} substeps of {ref.timestep * 1e3:g} ms")
+    out(f"world step (physics + autopilot + sonar): {w * 1e3:.3f} ms   reference physics: {r * 1e3:.3f} ms   reference/{ph.preset}: {r / w:.2f}x")
     out(f"floor (mj_step x {substeps} + mj_multiRay over the same rays): {f * 1e3:.3f} ms")
     out(f"world/floor ratio: {w / f:.2f}")
     return figures
@@ -86,11 +97,25 @@ TABLE1_TARGETS = (2, 3, 4)  # the paper's Table 1
 TABLE1_EPISODES = 500
 
 
+def _env_round(env, commands: np.ndarray) -> float:
+    """Seconds per env step over the given heading changes, resetting where an episode ends."""
+    env.reset()
+    elapsed = 0.0
+    for command in commands:
+        start = time.perf_counter()
+        last = env.step(command).last()
+        elapsed += time.perf_counter() - start
+        if last:
+            env.reset()
+    return elapsed / len(commands)
+
+
 def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int = 0, table_episodes: int = 2, workers: int = 2, out=print) -> dict[str, float]:
-    """The dm-control env step against the world step (the search layer's own cost), and the wall
-    time of a Table-1 evaluation (4 baselines x 2/3/4 targets), measured on `table_episodes`
-    episodes per cell and projected to 500 (the projection includes the workers' start-up and
-    model compilation, a few seconds, once)."""
+    """The dm-control env step against the world step (the search layer's own cost), both in the
+    scenario's physics setting and in the reference one (interleaved, so the ratio is of one
+    machine state), and the wall time of a Table-1 evaluation (4 baselines x 2/3/4 targets),
+    measured on `table_episodes` episodes per cell and projected to 500 (the projection includes
+    the workers' start-up and model compilation, a few seconds, once)."""
     import tempfile
     from pathlib import Path
 
@@ -101,35 +126,64 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     rng = np.random.default_rng(seed)
     turn = scenario.team.max_turn
     commands = rng.uniform(-turn, turn, size=(steps, scenario.team.num_auvs))
-    world = World(scenario, seed=seed)
-    env = make_env(scenario, seed=seed)
-
-    def env_round() -> float:
-        env.reset()
-        elapsed = 0.0
-        for k in range(steps):
-            start = time.perf_counter()
-            last = env.step(commands[k]).last()
-            elapsed += time.perf_counter() - start
-            if last:
-                env.reset()
-        return elapsed / steps
-
-    best = _interleaved({"world": lambda: _world_round(world, commands), "env": env_round}, repeats)
-    w, e = best["world"], best["env"]
+    reference = reference_twin(scenario)
+    world, env = World(scenario, seed=seed), make_env(scenario, seed=seed)
+    ref_world, ref_env = World(reference, seed=seed), make_env(reference, seed=seed)
+    rounds = {
+        "world": lambda: _world_round(world, commands),
+        "env": lambda: _env_round(env, commands),
+        "ref_world": lambda: _world_round(ref_world, commands),
+        "ref_env": lambda: _env_round(ref_env, commands),
+    }
+    best = _interleaved(rounds, repeats)
+    w, e, rw, re_ = best["world"], best["env"], best["ref_world"], best["ref_env"]
+    name = scenario.physics.preset
     out(f"scenario {scenario.name}: {scenario.team.num_auvs} AUVs, fusion {scenario.fusion.mode}")
-    out(f"world step: {w * 1e3:.3f} ms   env step: {e * 1e3:.3f} ms   search layer: {(e - w) * 1e3:.3f} ms per step")
-    out(f"env/world ratio: {e / w:.2f}")
-    with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        rows = evaluate(scenario, list(BASELINES), list(TABLE1_TARGETS), [scenario.team.num_auvs], table_episodes, seed, Path(tmp), workers=workers, progress=False)
-        wall = time.perf_counter() - start
-    episodes = len(rows)
-    projected = wall / episodes * len(BASELINES) * len(TABLE1_TARGETS) * TABLE1_EPISODES
-    mean_steps = float(np.mean([r["search_time"] for r in rows]))
-    out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers")
-    out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes): {projected / 60:.1f} min (goal <= 10 min)")
-    return {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "table_wall_s": wall, "table_projected_min": projected / 60}
+    out(f"physics {name}:      world step {w * 1e3:.3f} ms   env step {e * 1e3:.3f} ms   search layer {(e - w) * 1e3:.3f} ms per step")
+    out(f"physics reference: world step {rw * 1e3:.3f} ms   env step {re_ * 1e3:.3f} ms   search layer {(re_ - rw) * 1e3:.3f} ms per step")
+    out(f"env step reference/{name}: {re_ / e:.2f}x   env/world ratio ({name}): {e / w:.2f}")
+    figures = {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "reference_env_ms": re_ * 1e3, "speedup": re_ / e}
+    if table_episodes > 0:
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            rows = evaluate(scenario, list(BASELINES), list(TABLE1_TARGETS), [scenario.team.num_auvs], table_episodes, seed, Path(tmp), workers=workers, progress=False)
+            wall = time.perf_counter() - start
+        episodes = len(rows)
+        projected = wall / episodes * len(BASELINES) * len(TABLE1_TARGETS) * TABLE1_EPISODES
+        mean_steps = float(np.mean([r["search_time"] for r in rows]))
+        out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers")
+        out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes): {projected / 60:.1f} min (goal <= 10 min)")
+        figures.update(table_wall_s=wall, table_projected_min=projected / 60)
+    return figures
+
+
+def scaled_scenario(scenario: Scenario, num_auvs: int, region: float) -> Scenario:
+    """The scenario with another team size and a square region of `region` m (1 m cells), the team
+    started in a grid at the region's centre (not all within R_c: a large team cannot be)."""
+    c = region / 2
+    return load_scenario(scenario, {
+        "num_auvs": num_auvs, "region.size": [region, region], "region.cells": [int(round(region)), int(round(region))],
+        "team.start.positions": None, "team.start.centre": [c, c], "team.start.jitter": 0.0, "team.start.within_communication": False,
+        "mission.waypoints": None, "fusion.dropouts": [],
+    })
+
+
+def bench_scaling(scenario: Scenario, team_sizes: list[int], regions: list[float], steps: int = 100, repeats: int = 2, seed: int = 0, out=print) -> list[dict[str, float]]:
+    """Env step cost over team sizes and region sizes: ms per step and per AUV-step (the search
+    layer and the sonar grow with the team; per AUV-step the cost should stay roughly flat)."""
+    from acsla.task import make_env
+
+    rows = []
+    out(f"{'AUVs':>5} {'region m':>9} {'cells':>6} {'env ms/step':>12} {'ms per AUV-step':>16}")
+    for region in regions:
+        for n in team_sizes:
+            sized = scaled_scenario(scenario, n, region)
+            env = make_env(sized, seed=seed)
+            commands = np.random.default_rng(seed).uniform(-sized.team.max_turn, sized.team.max_turn, size=(steps, n))
+            ms = min(_env_round(env, commands) for _ in range(repeats)) * 1e3
+            rows.append({"auvs": n, "region": region, "cells": sized.region.num_cells, "env_ms": ms, "per_auv_ms": ms / n})
+            out(f"{n:>5} {region:>9g} {sized.region.num_cells:>6} {ms:>12.3f} {ms / n:>16.3f}")
+    return rows
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 50, threads: int = 2, out=print) -> dict[str, float]:

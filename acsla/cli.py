@@ -120,7 +120,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from acsla.bench import bench_env, bench_train, bench_world
+    from acsla.bench import bench_env, bench_scaling, bench_train, bench_world
+    from acsla.scenario import MAX_AUVS
 
     scenario = _load(args)
     seed = 0 if args.seed is None else args.seed
@@ -131,6 +132,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         if args.table_episodes < 1:
             raise ConfigError("--table-episodes", f"must be >= 1, got {args.table_episodes}")
+        if args.num_auvs or args.region:
+            for n in args.num_auvs or []:
+                if not 1 <= n <= MAX_AUVS:
+                    raise ConfigError("--num-auvs", f"each team size must be between 1 and {MAX_AUVS}, got {n}")
+            for r in args.region or []:
+                if r < 10:
+                    raise ConfigError("--region", f"each region size must be >= 10 m (twice the boundary margin plus room to fly), got {r:g}")
+            bench_scaling(scenario, args.num_auvs or [scenario.team.num_auvs], args.region or [scenario.region.size[0]], steps=args.steps, repeats=args.repeats, seed=seed)
+            return 0
         bench_env(scenario, steps=args.steps, repeats=args.repeats, seed=seed, table_episodes=args.table_episodes, workers=args.workers)
     return 0
 
@@ -264,6 +274,8 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200)")
     bench.add_argument("--repeats", type=int, default=5, help="rounds; the best is reported (default: 5)")
     bench.add_argument("--table-episodes", type=int, default=2, help="env: episodes per Table-1 cell to time and project to 500 (default: 2)")
+    bench.add_argument("--num-auvs", type=int, nargs="+", default=None, help="env: time these team sizes instead (a table of ms per step and per AUV-step)")
+    bench.add_argument("--region", type=float, nargs="+", default=None, help="env: ... and these square region sizes in m, 1 m cells (with --num-auvs or alone)")
     bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: threads stepping the batched scenarios (default: 2)")
     bench.set_defaults(func=cmd_bench)
     return parser

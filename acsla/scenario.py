@@ -155,18 +155,56 @@ class Sonar:
         _inside(prefix, "cone_half_angle_deg", self.cone_half_angle_deg, 0, 90)
 
 
+# Named physics settings. `reference` is the setting every figure before 2026-12-17 came from:
+# implicitfast at 10 ms, the yaw servo MuJoCo's clamped velocity servo. `fast` (the default) flies
+# the same hull (same MJCF, same fluid model, same servo gains and torque limit) with the Euler
+# integrator at 20 ms: the yaw servo is split into implicit joint damping plus a motor, switched to
+# the torque limit where the velocity servo would clamp (world.py _split_yaw_servo), and armature on
+# roll and pitch keeps their light, heavily fluid-damped modes stable under explicit fluid forces.
+# `fine` is `reference` at 5 ms, the converged vehicle the fidelity tests compare with: at 10 ms the
+# reference's light roll mode can go unstable in a diving turn (a hull rolled past 70° in tests),
+# which neither `fine` nor `fast` does. A scenario names a preset (physics.preset); fields it also
+# gives explicitly override the preset's.
+PHYSICS_PRESETS: dict[str, dict[str, Any]] = {
+    "reference": {"integrator": "implicitfast", "yaw_servo": "velocity", "timestep": 0.01, "substeps": 100, "control_every": 10, "roll_armature": 0.0, "pitch_armature": 0.0},
+    "fine": {"integrator": "implicitfast", "yaw_servo": "velocity", "timestep": 0.005, "substeps": 200, "control_every": 20, "roll_armature": 0.0, "pitch_armature": 0.0},
+    "fast": {"integrator": "euler", "yaw_servo": "split", "timestep": 0.02, "substeps": 50, "control_every": 5, "roll_armature": 1.5, "pitch_armature": 1.0},
+}
+INTEGRATORS = ("implicitfast", "euler")
+# Euler steps the fluid forces explicitly; their stiffest (heave and roll) grow with speed and go
+# unstable near 0.028 m of travel per step (1.4 m/s at 20 ms): keep a margin below that.
+EULER_MAX_STRIDE = 0.02  # m
+YAW_SERVOS = ("velocity", "split")
+
+
 @dataclass(frozen=True)
 class Physics:
-    timestep: float = 0.01  # s, MuJoCo step
-    substeps: int = 100  # MuJoCo steps per decision step (decision period = timestep * substeps)
-    control_every: int = 10  # MuJoCo steps between autopilot updates
+    preset: str = "fast"  # which of PHYSICS_PRESETS the fields below came from (recorded, not re-applied)
+    integrator: str = "euler"  # MuJoCo integrator: implicitfast or euler
+    yaw_servo: str = "split"  # velocity: MuJoCo's clamped velocity servo; split: the same servo as implicit damping + motor (see world.py)
+    timestep: float = 0.02  # s, MuJoCo step
+    substeps: int = 50  # MuJoCo steps per decision step (decision period = timestep * substeps)
+    control_every: int = 5  # MuJoCo steps between autopilot updates
+    roll_armature: float = 1.5  # kg m^2 added to each hull's roll dof (numerical: slows a mode far faster than a decision step)
+    pitch_armature: float = 1.0  # kg m^2 added to each hull's pitch dof
     water_density: float = 1025.0  # kg/m^3
     water_viscosity: float = 0.0009  # MuJoCo's viscosity (Stokes term)
 
     def check(self, prefix: str) -> None:
+        if self.preset not in PHYSICS_PRESETS:
+            raise ConfigError(f"{prefix}.preset", f"must be one of {', '.join(PHYSICS_PRESETS)}, got {self.preset!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(f"{prefix}.integrator", f"must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
+        if self.yaw_servo not in YAW_SERVOS:
+            raise ConfigError(f"{prefix}.yaw_servo", f"must be one of {', '.join(YAW_SERVOS)}, got {self.yaw_servo!r}")
+        if self.integrator == "euler" and self.yaw_servo == "velocity":
+            raise ConfigError(f"{prefix}.yaw_servo", "velocity needs integrator implicitfast: Euler treats the stiff servo gain explicitly and goes unstable; use split")
         _positive(prefix, timestep=self.timestep, water_density=self.water_density)
         if self.water_viscosity < 0:
             raise ConfigError(f"{prefix}.water_viscosity", f"must be >= 0, got {self.water_viscosity}")
+        for name in ("roll_armature", "pitch_armature"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{prefix}.{name}", f"must be >= 0, got {getattr(self, name)}")
         for name in ("substeps", "control_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{prefix}.{name}", f"must be >= 1, got {getattr(self, name)}")
@@ -386,6 +424,9 @@ class Scenario:
         rate = self.team.max_turn_deg / self.decision_period
         if rate > HULL_MAX_TURN_RATE_DEG:
             raise ConfigError(f"{p}team.max_turn_deg", f"{self.team.max_turn_deg}° per {self.decision_period:g} s step is {rate:.1f}°/s, faster than the hull can turn ({HULL_MAX_TURN_RATE_DEG}°/s)")
+        stride = self.team.speed * self.physics.timestep
+        if self.physics.integrator == "euler" and stride > EULER_MAX_STRIDE:
+            raise ConfigError(f"{p}physics.timestep", f"Euler moves the hull {stride:.3f} m per step at team.speed {self.team.speed} m/s, more than the {EULER_MAX_STRIDE} m its fluid forces stay stable at (the explicit drag stiffens with speed); use timestep <= {EULER_MAX_STRIDE / self.team.speed:.4f} or physics.preset reference")
         travel = self.team.speed * self.decision_period
         need_margin = travel * (1 + 2 / self.team.max_turn)
         if self.team.boundary_margin < need_margin:
@@ -466,6 +507,26 @@ def _resolve_heightmap(data: dict[str, Any], source: Path | None) -> None:
     data["seabed"] = {**seabed, "heightmap": str(path)}
 
 
+def _expand_physics_preset(data: dict[str, Any], overrides: dict[str, Any]) -> None:
+    """Fill the physics fields from the named preset. A preset named in the overrides replaces the
+    scenario's physics fields (the overrides' own fields still win); a preset named only in the
+    scenario (or the default) fills just the fields the scenario leaves out."""
+    physics = data.setdefault("physics", {})
+    if not isinstance(physics, dict):
+        return  # build() reports the wrong type
+    given = apply_overrides({}, Scenario, overrides).get("physics", {})
+    if isinstance(given, dict) and "preset" in given:
+        name, replace = given["preset"], True
+    else:
+        name, replace = physics.get("preset", Physics.preset), False
+    if name not in PHYSICS_PRESETS:
+        raise ConfigError("physics.preset", f"must be one of {', '.join(PHYSICS_PRESETS)}, got {name!r}")
+    for key, value in PHYSICS_PRESETS[name].items():
+        if replace or key not in physics:
+            physics[key] = value
+    physics["preset"] = name
+
+
 def load_scenario(scenario: str | Path | Scenario = "paper", overrides: dict[str, Any] | None = None, **kwargs: Any) -> Scenario:
     """A validated Scenario from a shipped name, a YAML path, or an existing Scenario plus overrides."""
     overrides = {**(overrides or {}), **kwargs}
@@ -482,6 +543,7 @@ def load_scenario(scenario: str | Path | Scenario = "paper", overrides: dict[str
                 raise ConfigError("scenario", f"no shipped scenario {text!r} and no file of that name (shipped: {', '.join(shipped_scenarios())})")
         data = read_yaml(source)
         data.setdefault("name", source.stem)
+    _expand_physics_preset(data, overrides)
     apply_overrides(data, Scenario, overrides)
     _resolve_heightmap(data, source)
     return build(Scenario, data)

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import mujoco
 import numpy as np
 from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
+from dm_control.rl.control import PhysicsError
 
 from acsla import paths
 from acsla.scenario import Scenario
@@ -23,8 +25,13 @@ from acsla.seabed import SeabedMap
 SONAR_GEOM_GROUPS = np.array([1, 1, 0, 1, 0, 0], dtype=np.uint8)
 HFIELD_BASE = 1.0  # m of solid under the deepest point of the heightfield
 SERVO_GROUP, HEAVE_GROUP, THRUST_GROUP = 0, 1, 3
+CLAMPED_REFINE = 4  # MuJoCo steps per physics step while a split yaw servo is clamped (torque-limited)
 MJCF_CACHE_SIZE = 8  # scenarios whose world MJCF a process keeps
 _MJCF: dict[str, tuple[str, dict[str, bytes]]] = {}
+
+
+class UnstablePhysics(PhysicsError):
+    """The physics setting could not integrate this scenario (a dm_control PhysicsError, named)."""
 
 
 class Controller(Protocol):
@@ -43,6 +50,7 @@ def build_model(scenario: Scenario, seabed: SeabedMap) -> mjcf.RootElement:
     sx, sy = scenario.region.size
     ph = scenario.physics
     arena.option.timestep = ph.timestep
+    arena.option.integrator = ph.integrator
     arena.option.density = ph.water_density
     arena.option.viscosity = ph.water_viscosity
 
@@ -77,9 +85,26 @@ def build_model(scenario: Scenario, seabed: SeabedMap) -> mjcf.RootElement:
         hull.model = auv_prefix(i)
         for name, limit in setpoints.items():
             hull.find("actuator", name).ctrlrange = [-limit, limit]
+        if ph.yaw_servo == "split":
+            _split_yaw_servo(hull)
         frame = arena.worldbody.attach(hull)
         frame.add("freejoint")
     return arena
+
+
+def _split_yaw_servo(hull: mjcf.RootElement) -> None:
+    """Replace the hull's clamped yaw velocity servo with the same servo in a form Euler can step.
+
+    The velocity servo's torque is clip(kv (s - r), ±F) for setpoint s and yaw rate r. Unclamped,
+    its stiff -kv r part is joint damping on the yaw dof, which Euler integrates implicitly, and its
+    kv s part is this motor (gain kv, control s). Clamped, the damping is off and the motor gives
+    ±F. WorldPhysics switches between the two where the velocity servo would clamp and unclamp
+    (command_yaw, _release_yaw). The gain and the torque limit stay those of the hull model: kv is
+    the motor's gain, F stays in its forcerange (not enforced: the switch is the limit)."""
+    servo = hull.find("actuator", "yaw")
+    kv, force_range, site, gear, group = servo.kv, servo.forcerange, servo.site, servo.gear, servo.group
+    servo.remove()
+    hull.actuator.add("general", name="yaw", site=site, gear=gear, group=group, gainprm=[kv], biastype="none", ctrllimited=False, forcelimited=False, forcerange=force_range)
 
 
 class WorldPhysics(dm_mujoco.Physics):
@@ -90,6 +115,9 @@ class WorldPhysics(dm_mujoco.Physics):
         m = self.model
         self.controller: Controller | None = None
         self.control_every = scenario.physics.control_every
+        self.integrator = scenario.physics.integrator
+        self._timestep = scenario.physics.timestep
+        self._clamped_timestep = scenario.physics.timestep / CLAMPED_REFINE
         self._phase = 0  # physics steps since the last controller tick
         self.num_auvs = scenario.team.num_auvs
         self.num_targets = scenario.targets.count
@@ -112,27 +140,80 @@ class WorldPhysics(dm_mujoco.Physics):
         adr, size = m.hfield_adr[hid], m.hfield_nrow[hid] * m.hfield_ncol[hid]
         m.hfield_data[adr : adr + size] = seabed.hfield_elevation()
         self.target_half_height = scenario.targets.half_size[2]
+        self._setup_yaw_servo(scenario)
+
+    def _setup_yaw_servo(self, scenario: Scenario) -> None:
+        """Armature on roll and pitch; for the split yaw servo, its gain as yaw-dof damping."""
+        m = self.model
+        ph = scenario.physics
+        dofs = self.qvel_adr  # a free joint's rotational dofs are body-frame roll, pitch, yaw at +3, +4, +5
+        m.dof_armature[dofs + 3] += ph.roll_armature
+        m.dof_armature[dofs + 4] += ph.pitch_armature
+        self.yaw_dof = dofs + 5
+        self.yaw_split = ph.yaw_servo == "split"
+        yaw = self.act["yaw"]
+        self.yaw_torque_limit = m.actuator_forcerange[yaw, 1].copy()
+        # Raw views for the control ticks (dm_control's named wrappers cost more than the maths).
+        self._qpos, self._ctrl = self.data.ptr.qpos, self.data.ptr.ctrl
+        self._quat_index = self.qpos_adr[:, None] + np.arange(3, 7)
+        self._yaw_clamped = np.zeros(self.num_auvs, dtype=bool)
+        self._yaw_target = np.zeros(self.num_auvs)
+        self._servos_on = not (m.opt.disableactuator >> SERVO_GROUP) & 1
+        if not self.yaw_split:
+            return
+        self.yaw_gain = m.actuator_gainprm[yaw, 0].copy()
+        self._dof_damping, self._qvel = m.ptr.dof_damping, self.data.ptr.qvel
+        self._dof_damping[self.yaw_dof] = self.yaw_gain
+        data = mujoco.MjData(m.ptr)
+        mujoco.mj_forward(m.ptr, data)
+        mass = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m.ptr, data, mass)
+        self.yaw_inertia = mass[self.yaw_dof, self.yaw_dof]  # body-frame yaw inertia, armature included
 
     def step(self, nstep: int = 1) -> None:
         """Advance nstep MuJoCo steps, ticking the attached controller every `control_every` steps.
 
         The controller is the vehicles' own firmware (the autopilot): ticking it here means that
         any caller that steps the physics (a dm_control Environment with n_sub_steps, a video
-        loop, a test) runs the same closed loop.
+        loop, a test) runs the same closed loop. Between ticks the physics runs as one
+        mj_step(m, d, n) call with the GIL released (so batched worlds on threads overlap); the
+        ticks read the state from qpos/qvel, and one mj_step1 at the end brings positions,
+        contacts and cameras up to date, as dm_control's own step does.
         """
         if self.controller is None:
             super().step(nstep)
             return
+        m, d = self.model.ptr, self.data.ptr
+        unstable = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         while nstep > 0:
             if self._phase == 0:
                 self.controller.update()
             block = min(nstep, self.control_every - self._phase)
-            super().step(block)
+            if self._yaw_clamped.any():
+                # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, each
+                # a chance to release the servo the moment it would reach its setpoint.
+                m.opt.timestep = self._clamped_timestep
+                mujoco.mj_step(m, d, CLAMPED_REFINE)
+                m.opt.timestep = self._timestep
+                block = 1
+                self._release_yaw()
+            else:
+                mujoco.mj_step(m, d, block)
             self._phase = (self._phase + block) % self.control_every
             nstep -= block
+        mujoco.mj_step1(m, d)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > unstable or not np.isfinite(d.qvel).all():
+            raise UnstablePhysics(
+                f"the physics went unstable at t = {d.time:.2f} s (mjWARN_BADQACC): physics.timestep {m.opt.timestep:g} s is too coarse for this "
+                f"scenario with the {self.integrator} integrator; use a smaller physics.timestep or physics.preset reference"
+            )
 
     def reset_control_phase(self) -> None:
+        """Episode start: the next step begins with a control tick, every yaw servo unclamped."""
         self._phase = 0
+        self._yaw_clamped[:] = False
+        if self.yaw_split and self._servos_on:
+            self._dof_damping[self.yaw_dof] = self.yaw_gain
 
     # --- state, in the world frame (z up, surface at z = 0) ---------------------------------
     def auv_positions(self) -> np.ndarray:
@@ -144,12 +225,13 @@ class WorldPhysics(dm_mujoco.Physics):
         return self.data.xmat[self.root_body].reshape(-1, 3, 3).copy()
 
     def auv_headings(self) -> np.ndarray:
-        """(N,) yaw of the hull axis, radians, 0 along +x, counter-clockwise."""
-        xmat = self.data.xmat[self.root_body]
-        return np.arctan2(xmat[:, 3], xmat[:, 0])
+        """(N,) yaw of the hull axis, radians, 0 along +x, counter-clockwise: atan2 of the body x
+        axis' world y and x, read from the free joint's quaternion (current between mj_steps)."""
+        w, x, y, z = self._qpos[self._quat_index].T
+        return np.arctan2(2 * (x * y + w * z), w * w + x * x - y * y - z * z)
 
     def auv_depths(self) -> np.ndarray:
-        return -self.data.xpos[self.root_body, 2]
+        return -self._qpos[self.qpos_adr + 2]
 
     def auv_world_velocities(self) -> np.ndarray:
         """(N, 3) linear velocity of the hull centre in the world frame."""
@@ -185,15 +267,48 @@ class WorldPhysics(dm_mujoco.Physics):
 
     # --- actuators -------------------------------------------------------------------------
     def set_servo_setpoints(self, speed: np.ndarray, yaw_rate: np.ndarray, heave_rate: np.ndarray) -> None:
-        ctrl = self.data.ctrl
+        ctrl = self._ctrl
         ctrl[self.act["surge"]] = speed
-        ctrl[self.act["yaw"]] = yaw_rate
         ctrl[self.act["heave"]] = heave_rate
+        if self.yaw_split:
+            self.command_yaw(yaw_rate)
+        else:
+            ctrl[self.act["yaw"]] = yaw_rate
+
+    def command_yaw(self, rate: np.ndarray) -> None:
+        """Split yaw servo: a new setpoint clamps the servo where the velocity servo would (its
+        error times kv beyond ±F): damping off, the motor at ±F, until _release_yaw."""
+        self._yaw_target = np.asarray(rate, dtype=float)
+        error = self._yaw_target - self._qvel[self.yaw_dof]
+        self._yaw_clamped = self.yaw_gain * np.abs(error) >= self.yaw_torque_limit
+        self._apply_yaw(np.sign(error))
+
+    def _release_yaw(self) -> None:
+        """Unclamp every servo whose hull would reach (or pass) its setpoint within the next
+        substep at the torque limit: from there the implicit gain holds it, as the velocity
+        servo's own gain takes over once its error falls inside ±F / kv."""
+        d = self.data.ptr
+        error = self._yaw_target - self._qvel[self.yaw_dof]
+        direction = np.sign(error)
+        reach = self._clamped_timestep * np.maximum(self.yaw_torque_limit + direction * d.qfrc_fluid[self.yaw_dof], 0.0) / self.yaw_inertia
+        self._yaw_clamped &= (np.abs(error) > reach) & (direction == np.sign(self._ctrl[self.act["yaw"]]))
+        self._apply_yaw(direction)
+
+    def _apply_yaw(self, direction: np.ndarray) -> None:
+        clamped = self._yaw_clamped
+        self._dof_damping[self.yaw_dof] = np.where(clamped | (not self._servos_on), 0.0, self.yaw_gain)
+        self._ctrl[self.act["yaw"]] = np.where(clamped, direction * self.yaw_torque_limit / self.yaw_gain, self._yaw_target)
 
     def enable_actuator_group(self, group: int, enabled: bool) -> None:
+        """Switch an actuator group on or off; the split yaw servo's damping goes with its group."""
         bit = 1 << group
         opt = self.model.opt
         opt.disableactuator = (opt.disableactuator & ~bit) | (0 if enabled else bit)
+        if group == SERVO_GROUP:
+            self._servos_on = enabled
+            if self.yaw_split:
+                self._yaw_clamped[:] = False
+                self._dof_damping[self.yaw_dof] = self.yaw_gain if enabled else 0.0
 
     def seabed_contacts(self) -> int:
         """Contacts between any geom and the seabed or a rock (a hull touching the bottom)."""

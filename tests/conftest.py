@@ -15,6 +15,12 @@ def single_auv_world(**overrides) -> World:
     return World(load_scenario("paper", overrides))
 
 
+@pytest.fixture(params=["fast", "reference"])
+def preset(request) -> str:
+    """Physics tests run in both settings: the fast default and the reference it replaced."""
+    return request.param
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(1234)

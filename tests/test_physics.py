@@ -4,6 +4,7 @@ import pytest
 from conftest import single_auv_world
 
 from acsla.autopilot import wrap
+from acsla.scenario import load_scenario
 from acsla.simulation import World
 from acsla.world import HEAVE_GROUP, SERVO_GROUP, THRUST_GROUP
 
@@ -33,6 +34,11 @@ def axial_drag(physics) -> tuple[float, float]:
     return k, c
 
 
+def run_for(physics, seconds: float) -> None:
+    """Step the physics for this long, whatever its timestep."""
+    physics.step(int(round(seconds / physics.model.opt.timestep)))
+
+
 def open_loop(world):
     """Servos off, open-loop thrust on: the hull coasts under whatever thrust the test sets."""
     p = world.physics
@@ -48,33 +54,35 @@ def total_mass(physics) -> float:
 
 
 @pytest.mark.parametrize("thrust", [0.5, 2.0, 8.0])
-def test_terminal_speed_matches_drag_balance(thrust):
-    p = open_loop(single_auv_world())
+def test_terminal_speed_matches_drag_balance(thrust, preset):
+    if preset == "fast" and thrust > 2.0:
+        pytest.skip("2 m/s is beyond the fast setting's Euler envelope (EULER_MAX_STRIDE; scenarios past it are refused)")
+    p = open_loop(single_auv_world(**{"physics.preset": preset}))
     k, c = axial_drag(p)
     expected = (-c + np.sqrt(c * c + 4 * k * thrust)) / (2 * k)
     p.data.ctrl[p.act["thrust"]] = thrust
     for _ in range(300):  # 300 s from rest, > 8 time constants m / (k u)
-        p.step(100)
+        run_for(p, 1.0)
     surge = p.auv_body_velocities()[0, 0]
     assert surge == pytest.approx(expected, rel=0.02)
     # and the drag really is quadratic: the sway/heave stay zero on a straight run
     assert np.abs(p.auv_body_velocities()[0, 1:]).max() < 1e-6
 
 
-def test_coast_down_follows_drag_law():
+def test_coast_down_follows_drag_law(preset):
     """m dv/dt = -k v^2 - c v  =>  v(t) = c v0 e^{-ct/m} / (c + k v0 (1 - e^{-ct/m}))."""
-    p = open_loop(single_auv_world())
+    p = open_loop(single_auv_world(**{"physics.preset": preset}))
     k, c = axial_drag(p)
     m = total_mass(p)
     p.data.ctrl[p.act["thrust"]] = 2.0
     for _ in range(300):
-        p.step(100)
+        run_for(p, 1.0)
     p.data.ctrl[p.act["thrust"]] = 0.0
     v0 = p.auv_body_velocities()[0, 0]
     t0 = p.data.time
     errors = []
     for _ in range(60):
-        p.step(100)
+        run_for(p, 1.0)
         t = p.data.time - t0
         decay = np.exp(-c * t / m)
         expected = c * v0 * decay / (c + k * v0 * (1 - decay))
@@ -85,8 +93,8 @@ def test_coast_down_follows_drag_law():
     assert p.auv_body_velocities()[0, 0] < 0.5 * v0
 
 
-def test_neutral_buoyancy_at_rest_and_cruising():
-    w = single_auv_world(**{"autopilot.depth_hold": False})
+def test_neutral_buoyancy_at_rest_and_cruising(preset):
+    w = single_auv_world(**{"autopilot.depth_hold": False, "physics.preset": preset})
     p = w.physics
     depth0 = p.auv_depths()[0]
     depths = []
@@ -97,15 +105,15 @@ def test_neutral_buoyancy_at_rest_and_cruising():
     # heave actuator really off: its force is zero throughout
     assert p.data.actuator_force[p.act["heave"]][0] == 0.0
 
-    rest = single_auv_world(**{"autopilot.depth_hold": False})
+    rest = single_auv_world(**{"autopilot.depth_hold": False, "physics.preset": preset})
     rest.physics.controller = None
     rest.physics.enable_actuator_group(SERVO_GROUP, False)
-    rest.physics.step(10000)
+    run_for(rest.physics, 100.0)
     assert abs(rest.physics.auv_depths()[0] - depth0) < 0.05
 
 
-def test_depth_hold_recovers_depth():
-    w = single_auv_world()
+def test_depth_hold_recovers_depth(preset):
+    w = single_auv_world(**{"physics.preset": preset})
     p = w.physics
     p.data.qpos[p.qpos_adr[0] + 2] -= 1.0  # start 1 m too deep (test set-up, not a mission move)
     p.forward()
@@ -114,8 +122,8 @@ def test_depth_hold_recovers_depth():
     assert abs(p.auv_depths()[0] - w.scenario.team.depth) < 0.05
 
 
-def test_commanded_heading_is_reached():
-    w = single_auv_world()
+def test_commanded_heading_is_reached(preset):
+    w = single_auv_world(**{"physics.preset": preset})
     p = w.physics
     goal = np.radians(130.0)
     for _ in range(20):
@@ -123,8 +131,8 @@ def test_commanded_heading_is_reached():
     assert abs(np.degrees(wrap(p.auv_headings()[0] - goal))) < 1.0
 
 
-def test_heading_change_per_step_never_exceeds_theta_max(rng):
-    w = single_auv_world()
+def test_heading_change_per_step_never_exceeds_theta_max(rng, preset):
+    w = single_auv_world(**{"physics.preset": preset})
     theta = w.scenario.team.max_turn
     headings = [w.physics.auv_headings()[0]]
     for _ in range(300):  # random demands, many beyond the limit, both ways
@@ -135,9 +143,9 @@ def test_heading_change_per_step_never_exceeds_theta_max(rng):
     assert change.max() > 0.9 * theta  # the limit was actually exercised
 
 
-def test_track_agrees_with_kinematic_equations():
+def test_track_agrees_with_kinematic_equations(preset):
     """Constant speed, constant turn rate: SPEC §1's kinematics with measured (u, v, ψ) and the ideal circle."""
-    w = single_auv_world()
+    w = single_auv_world(**{"physics.preset": preset})
     p = w.physics
     dt = p.model.opt.timestep
     rate = 0.2  # rad per decision step of 1 s
@@ -163,8 +171,8 @@ def test_track_agrees_with_kinematic_equations():
     assert abs(p.auv_body_velocities()[0, 1]) < 0.02
 
 
-def test_long_random_run_stays_inside_and_off_the_seabed(rng):
-    w = World("paper")
+def test_long_random_run_stays_inside_and_off_the_seabed(rng, preset):
+    w = World(load_scenario("paper", {"physics.preset": preset}))
     p = w.physics
     size = np.array(w.scenario.region.size)
     theta = w.scenario.team.max_turn
@@ -180,12 +188,12 @@ def test_long_random_run_stays_inside_and_off_the_seabed(rng):
     assert p.warnings() == 0
 
 
-def test_boundary_guard_turns_back_an_auv_heading_out():
+def test_boundary_guard_turns_back_an_auv_heading_out(preset):
     """Heading straight at each edge and corner from the margin's edge, and along an edge into a
     corner: the hull turns back in time."""
     cases = [(0.0, (22.0, 12.5)), (90.0, (12.5, 22.0)), (180.0, (3.0, 12.5)), (-90.0, (12.5, 3.0)), (45.0, (22.0, 22.0)), (-135.0, (3.0, 3.0)), (90.0, (22.0, 15.0))]
     for heading, start in cases:
-        w = single_auv_world(**{"team.start.positions": [list(start)], "team.start.heading_deg": heading})
+        w = single_auv_world(**{"team.start.positions": [list(start)], "team.start.heading_deg": heading, "physics.preset": preset})
         p = w.physics
         for _ in range(60):
             w.advance(np.zeros(1))  # the policy insists on flying straight on
@@ -193,11 +201,11 @@ def test_boundary_guard_turns_back_an_auv_heading_out():
             assert 0 <= x <= 25 and 0 <= y <= 25, (heading, x, y)
 
 
-def test_hull_sustains_the_turn_rate_validation_allows():
+def test_hull_sustains_the_turn_rate_validation_allows(preset):
     """HULL_MAX_TURN_RATE_DEG is what the scenario lets θ_max / T reach: the hull must achieve it."""
     from acsla.scenario import HULL_MAX_TURN_RATE_DEG
 
-    w = single_auv_world(**{"team.max_turn_deg": HULL_MAX_TURN_RATE_DEG, "team.boundary_margin": 4.5})
+    w = single_auv_world(**{"team.max_turn_deg": HULL_MAX_TURN_RATE_DEG, "team.boundary_margin": 4.5, "physics.preset": preset})
     theta = w.scenario.team.max_turn
     headings = [w.physics.auv_headings()[0]]
     for _ in range(8):

@@ -274,8 +274,8 @@ RULES = {
     "ego-resolution-negative": ({"observation.ego_resolution": -1.0}, "observation.ego_resolution", "must be > 0"),
     "d_max=d_min": ({"sonar.d_max": 4.0}, "sonar.d_max", "must be > d_min"),
     "d_max<d_min": ({"sonar.d_max": 3.0}, "sonar.d_max", "must be > d_min"),
-    "control_every-not-dividing": ({"physics.control_every": 30}, "physics.control_every", "must divide substeps (100)"),
-    "control_every-not-dividing-substeps": ({"physics.substeps": 55}, "physics.control_every", "must divide substeps (55)"),
+    "control_every-not-dividing": ({"physics.control_every": 30}, "physics.control_every", "must divide substeps (50)"),
+    "control_every-not-dividing-substeps": ({"physics.substeps": 53}, "physics.control_every", "must divide substeps (53)"),
 }
 
 

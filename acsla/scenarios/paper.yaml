@@ -38,9 +38,7 @@ sonar:
   cone_half_angle_deg: 60.0
   occlusion_tolerance: 0.05
 physics:
-  timestep: 0.01
-  substeps: 100
-  control_every: 10
+  preset: fast        # or reference: today's implicitfast at 10 ms (acsla/scenario.py PHYSICS_PRESETS)
   water_density: 1025.0
   water_viscosity: 0.0009
 autopilot:
