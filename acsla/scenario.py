@@ -16,7 +16,7 @@ import numpy as np
 from acsla import paths
 from acsla.config import ConfigError, apply_overrides, build, read_yaml, require_positive, to_dict
 
-MAX_AUVS = 8
+MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
 HULL_MAX_TURN_RATE_DEG = 32.0  # deg/s the hull sustains at its 40 N·m yaw limit (models/auv; tested)
 

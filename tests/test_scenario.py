@@ -235,8 +235,8 @@ RULES = {
     "speed<0": ({"team.speed": -0.5}, "team.speed", "must be > 0"),
     "timestep=0": ({"physics.timestep": 0.0}, "physics.timestep", "must be > 0"),
     "timestep<0": ({"physics.timestep": -0.01}, "physics.timestep", "must be > 0"),
-    "num_auvs=0": ({"team.num_auvs": 0}, "team.num_auvs", "between 1 and 8"),
-    "num_auvs=9": ({"team.num_auvs": 9}, "team.num_auvs", "between 1 and 8"),
+    "num_auvs=0": ({"team.num_auvs": 0}, "team.num_auvs", "between 1 and 32"),
+    "num_auvs=33": ({"team.num_auvs": 33}, "team.num_auvs", "between 1 and 32"),
     "targets>cells": ({"region.cells": [2, 2], "targets.count": 5}, "targets.count", "more targets (5) than cells (4)"),
     "depth-hits-seabed": ({"team.depth": 4.5}, "team.depth", "must stay above the seabed everywhere"),
     "depth-touches-seabed": ({"team.depth": 4.0}, "team.depth", "must stay above the seabed everywhere"),
@@ -456,7 +456,7 @@ BAD_FILES = {
     "not-yaml": ("broken.yaml", b"a: [1, 2"),
     "list": ("list.yaml", b"- 1\n- 2\n"),
     "unknown-key": ("unknown.yaml", b"sonar:\n  foo: 1\n"),
-    "bad-value": ("bad.yaml", b"team:\n  num_auvs: 9\n"),
+    "bad-value": ("bad.yaml", b"team:\n  num_auvs: 33\n"),
     "invalid-utf8": ("latin.yaml", b"name: caf\xe9\n"),
 }
 
@@ -484,9 +484,9 @@ def test_cli_bad_scenario_file(tmp_path, capsys, command, name, content):
 
 @pytest.mark.parametrize("command", [["render"], ["bench", "world"]], ids=["render", "bench-world"])
 def test_cli_bad_override(capsys, command):
-    assert main([*command, "--set", "num_auvs=9"]) == 2
+    assert main([*command, "--set", "num_auvs=33"]) == 2
     line = assert_one_line_error(capsys)
-    assert line.startswith("acsla: error: team.num_auvs: must be between 1 and 8")
+    assert line.startswith("acsla: error: team.num_auvs: must be between 1 and 32")
 
 
 @pytest.mark.parametrize(
