@@ -190,13 +190,15 @@ class WorldPhysics(dm_mujoco.Physics):
                 self.controller.update()
             block = min(nstep, self.control_every - self._phase)
             if self._yaw_clamped.any():
-                # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, each
-                # a chance to release the servo the moment it would reach its setpoint.
+                # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, after
+                # each of which a servo is released the moment it would reach its setpoint (the
+                # velocity servo, too, tests its clamp every step).
                 m.opt.timestep = self._clamped_timestep
-                mujoco.mj_step(m, d, CLAMPED_REFINE)
+                for _ in range(CLAMPED_REFINE):
+                    mujoco.mj_step(m, d, 1)
+                    self._release_yaw()
                 m.opt.timestep = self._timestep
                 block = 1
-                self._release_yaw()
             else:
                 mujoco.mj_step(m, d, block)
             self._phase = (self._phase + block) % self.control_every
