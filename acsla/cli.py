@@ -145,6 +145,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_soak(args: argparse.Namespace) -> int:
+    from acsla.scenario import MAX_AUVS
+    from acsla.soak import COUNTS, soak
+
+    if args.steps < 1 or args.workers < 1 or args.episode_steps < 1:
+        raise ConfigError("--steps" if args.steps < 1 else "--workers" if args.workers < 1 else "--episode-steps", "must be >= 1")
+    if not 1 <= args.max_auvs <= MAX_AUVS:
+        raise ConfigError("--max-auvs", f"must be between 1 and {MAX_AUVS}, got {args.max_auvs}")
+    totals = soak(args.steps, seed=0 if args.seed is None else args.seed, workers=args.workers, steps_per_episode=args.episode_steps, max_auvs=args.max_auvs)
+    return 1 if any(totals[k] for k in COUNTS) else 0
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
@@ -268,6 +280,13 @@ def make_parser() -> argparse.ArgumentParser:
     export.add_argument("out", help="the policy file to write (.pt)")
     export.set_defaults(func=cmd_export)
 
+    soak = sub.add_parser("soak", help="fly many random scenarios and count MuJoCo warnings, NaN states, seabed contacts and boundary escapes (all must be 0)")
+    soak.add_argument("--steps", type=int, default=100_000, help="decision steps in all (default: 100000)")
+    soak.add_argument("--episode-steps", type=int, default=250, help="decision steps per episode (default: 250)")
+    soak.add_argument("--max-auvs", type=int, default=32, help="team sizes are drawn from 1 to this (default: 32)")
+    soak.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    soak.add_argument("--seed", type=int, default=None, help="seed of the episode draw (default: 0)")
+    soak.set_defaults(func=cmd_soak)
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16 and gradient updates/s")
     _scenario_args(bench)

@@ -111,3 +111,12 @@ def test_a_setting_that_goes_unstable_raises_a_named_error_not_nan():
     with pytest.raises(UnstablePhysics, match="physics.timestep"):
         for command in commands(0):
             world.advance(command)
+
+
+def test_soak_episode_counts_no_faults_and_replays_from_its_seed():
+    from acsla.soak import COUNTS, SoakEpisode, draw_episodes, run_soak_episode
+
+    result = run_soak_episode(SoakEpisode(seed=3, scenario="small", num_auvs=3, policy="random", steps=30))
+    assert result["steps"] > 0 and all(result[k] == 0 for k in COUNTS), result
+    assert draw_episodes(5, 7, 50, 32, ["paper", "rocky"]) == draw_episodes(5, 7, 50, 32, ["paper", "rocky"])
+    assert {e.num_auvs for e in draw_episodes(60, 0, 50, 32, ["paper"])} <= set(range(1, 33))
