@@ -18,7 +18,7 @@ EXIT_USAGE = 2
 def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper", help="a shipped scenario name or a YAML file (default: paper)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override one scenario field, e.g. --set sonar.d_max=20 or --set num_auvs=3 (repeatable)")
-    parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's; evaluate: episode e uses seed + e)")
+    parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's seed; evaluate: episode e uses seed + e)")
 
 
 def _load(args: argparse.Namespace):
@@ -123,7 +123,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from acsla.bench import bench_env, bench_train, bench_world
 
     scenario = _load(args)
-    seed = 0 if args.seed is None else args.seed
+    seed = scenario.seed if args.seed is None else args.seed
     if args.what == "world":
         bench_world(scenario, steps=args.steps, repeats=args.repeats, seed=seed)
     elif args.what == "train":
@@ -142,10 +142,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from acsla.policies import BASELINES
 
     scenario = _load(args)
+    # The scenario's own team size and target count stand unless an option names others
+    targets = args.targets or [scenario.targets.count]
+    num_auvs = args.num_auvs or [scenario.team.num_auvs]
     for name in args.policy:
         _check_policy(name, BASELINES)
-    for n in args.num_auvs:  # validate every configuration before any work starts
-        for t in args.targets:
+    for n in num_auvs:  # validate every configuration before any work starts
+        for t in targets:
             from acsla.scenario import load_scenario
 
             load_scenario(scenario, {"team.num_auvs": n, "targets.count": t})
@@ -155,9 +158,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     seed = scenario.seed if args.seed is None else args.seed
     ran: list[dict] = []
-    rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
+    rows = evaluate(scenario, args.policy, targets, num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
     wall = time.perf_counter() - start
-    print(report(out, rows, scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed))
+    print(report(out, rows, scenario, args.policy, targets, num_auvs, args.episodes, seed))
     resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
     print(f"wall time {wall:.0f} s for {len(ran)} episodes ({args.workers} workers){resumed}; results in {out}/")
     return 0
@@ -191,8 +194,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         checkpoint = best
     scenario = load_scenario(cfg.env.scenario, cfg.env.overrides)
     policies = [str(checkpoint), *BASELINES]
-    rows = evaluate(scenario, policies, args.targets, [scenario.team.num_auvs], args.episodes, args.seed, out / "eval", workers=args.workers, progress=not args.no_progress)
-    print(report(out / "eval", rows, scenario, policies, args.targets, [scenario.team.num_auvs], args.episodes, args.seed))
+    targets = args.targets or [scenario.targets.count]  # the trained scenario's, unless asked
+    rows = evaluate(scenario, policies, targets, [scenario.team.num_auvs], args.episodes, args.seed, out / "eval", workers=args.workers, progress=not args.no_progress)
+    print(report(out / "eval", rows, scenario, policies, targets, [scenario.team.num_auvs], args.episodes, args.seed))
     task = CooperativeSearch(scenario, seed=args.seed)
     video = out / "trained_team.mp4"
     render_mission(task, load_policy(checkpoint), video, VideoOptions(steps=args.video_steps), snapshot=out / "trained_team.png", progress=not args.no_progress)
@@ -226,8 +230,8 @@ def make_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="run seeded episodes and report the paper's Table 1, entropy curves and maps")
     _scenario_args(evaluate)
     evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="baselines to evaluate")
-    evaluate.add_argument("--targets", nargs="+", type=int, default=[2, 3, 4], help="target counts (default: 2 3 4)")
-    evaluate.add_argument("--num-auvs", nargs="+", type=int, default=[4], help="team sizes (default: 4; 3 4 5 6 7 gives Fig. 7)")
+    evaluate.add_argument("--targets", nargs="+", type=int, default=None, help="target counts (default: the scenario's targets.count; 2 3 4 gives Table 1)")
+    evaluate.add_argument("--num-auvs", nargs="+", type=int, default=None, help="team sizes (default: the scenario's team.num_auvs; 3 4 5 6 7 gives Fig. 7)")
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
     evaluate.add_argument("--out", default="results", help="output folder; a rerun resumes what is there (default: results)")
     evaluate.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
@@ -237,7 +241,7 @@ def make_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the main job: train the demo DQN, evaluate it against the baselines, render the trained team")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
     demo.add_argument("--episodes", type=int, default=10, help="evaluation episodes per policy and target count (default: 10)")
-    demo.add_argument("--targets", nargs="+", type=int, default=[3], help="target counts to evaluate (default: 3)")
+    demo.add_argument("--targets", nargs="+", type=int, default=None, help="target counts to evaluate (default: the training scenario's targets.count)")
     demo.add_argument("--seed", type=int, default=1000, help="first evaluation seed (default: 1000, unseen in training)")
     demo.add_argument("--workers", type=int, default=2)
     demo.add_argument("--video-steps", type=int, default=200, help="decision steps in the video (default: 200)")

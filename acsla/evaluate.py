@@ -24,6 +24,7 @@ import numpy as np
 
 from acsla.config import ConfigError
 
+SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
 KEY = ("policy", "targets", "num_auvs", "seed")
 
@@ -124,6 +125,24 @@ def _portable(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[int]) -> dict[str, Any]:
+    """The scenario as a folder's episodes ran it: every field as given, and the team sizes and
+    target counts that ran (one value, or the sorted list when the folder holds several)."""
+    stamp = _portable(data)
+    for (section, name), ran in zip(SWEPT, (sorted(set(num_auvs)), sorted(set(targets)))):
+        stamp[section][name] = ran[0] if len(ran) == 1 else ran
+    return stamp
+
+
+def same_setup(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Two recorded scenarios equal but for the swept fields, whose values every row carries."""
+    a, b = copy.deepcopy(a), copy.deepcopy(b)
+    for section, name in SWEPT:
+        for d in (a, b):
+            d.get(section, {}).pop(name, None)
+    return a == b
+
+
 def read_rows(path: Path) -> list[dict[str, Any]]:
     if not path.exists():
         return []
@@ -165,15 +184,16 @@ def evaluate(
     # Resuming is only meaningful with the same scenario: refuse to mix results.
     data = scenario.to_dict()
     stamp = out / "scenario.json"
-    recorded = _portable(data)
-    if stamp.exists() and json.loads(stamp.read_text()) != recorded:
+    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets)):
         raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
-    stamp.write_text(json.dumps(recorded, indent=1, sort_keys=True))
     csv_path = out / "episodes.csv"
     curves_dir = out / "curves"
     curves_dir.mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
-    done = {tuple(r[k] for k in KEY) for r in read_rows(csv_path)}
+    on_file = read_rows(csv_path)
+    done = {tuple(r[k] for k in KEY) for r in on_file}
+    ran = recorded_scenario(data, [*num_auvs, *(r["num_auvs"] for r in on_file)], [*targets, *(r["targets"] for r in on_file)])
+    stamp.write_text(json.dumps(ran, indent=1, sort_keys=True))
     # Episode-major order: a long run stopped at any point leaves every cell with about the same
     # number of episodes, so its partial table is already fair.
     jobs = [Job(data, p, t, n, seed + e) for e in range(episodes) for p in policies for t in targets for n in num_auvs]

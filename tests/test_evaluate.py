@@ -134,3 +134,38 @@ def test_killing_an_evaluation_stops_its_worker_processes(tmp_path):
     while any(_alive(pid) for pid in children) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not any(_alive(pid) for pid in children), [pid for pid in children if _alive(pid)]
+
+
+FIVE_AUVS = "seed: 7\nteam: {num_auvs: 5}\ntargets: {count: 2}\nepisode: {k_max: 5}\n"
+
+
+def test_cli_evaluate_runs_and_records_the_scenario_files_team_and_targets(tmp_path):
+    """Without --num-auvs / --targets the file's 5 AUVs and 2 targets run (the CLI used to run 4
+    AUVs and 2 3 4 targets), and scenario.json records exactly what ran, options included."""
+    import json
+
+    scenario = tmp_path / "five.yaml"
+    scenario.write_text(FIVE_AUVS)
+    out = tmp_path / "ev"
+    base = ["evaluate", "--scenario", str(scenario), "--policy", "random", "--episodes", "1", "--workers", "1", "--out", str(out), "--no-progress"]
+    assert main(base) == 0
+    assert [(r["num_auvs"], r["targets"], r["seed"]) for r in read_rows(out / "episodes.csv")] == [(5, 2, 7)]
+    stamp = json.loads((out / "scenario.json").read_text())
+    assert stamp["team"]["num_auvs"] == 5 and stamp["targets"]["count"] == 2
+    assert main([*base, "--num-auvs", "3", "--targets", "4"]) == 0  # same folder, another cell
+    stamp = json.loads((out / "scenario.json").read_text())
+    assert stamp["team"]["num_auvs"] == [3, 5] and stamp["targets"]["count"] == [2, 4]
+    assert main([*base, "--set", "sonar.d_max=14"]) == 2  # another scenario is still refused
+
+
+def test_cli_bench_takes_the_scenario_files_seed(tmp_path, monkeypatch):
+    import acsla.bench
+
+    seen = {}
+    monkeypatch.setattr(acsla.bench, "bench_world", lambda scenario, steps, repeats, seed: seen.update(seed=seed, n=scenario.team.num_auvs))
+    scenario = tmp_path / "five.yaml"
+    scenario.write_text(FIVE_AUVS)
+    assert main(["bench", "world", "--scenario", str(scenario)]) == 0
+    assert seen == {"seed": 7, "n": 5}  # the CLI used to fly seed 0
+    assert main(["bench", "world", "--scenario", str(scenario), "--seed", "3"]) == 0
+    assert seen["seed"] == 3
