@@ -63,10 +63,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     config = Path(args.config) if args.config else paths.ROOT / "train" / f"{args.algorithm}.yaml"
     cfg = load_config(configs[args.algorithm], config, dict(parse_assignment(a) for a in args.assignments))
     script = runpy.run_path(str(paths.ROOT / "train" / f"{args.algorithm}.py"))
+    from acsla.folder_lock import hold
     from acsla.learning.checkpoint import CheckpointError
 
     try:
-        checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
+        with hold(Path(cfg.run.out), "run.out"):  # one run per run folder (checkpoints, logs)
+            checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
     except CheckpointError as err:
         raise ConfigError("--resume", str(err)) from None
     print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/")
@@ -139,6 +141,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
     from acsla.evaluate import evaluate, report
+    from acsla.folder_lock import hold
     from acsla.policies import BASELINES
 
     scenario = _load(args)
@@ -158,9 +161,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     seed = scenario.seed if args.seed is None else args.seed
     ran: list[dict] = []
-    rows = evaluate(scenario, args.policy, targets, num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
-    wall = time.perf_counter() - start
-    print(report(out, rows, scenario, args.policy, targets, num_auvs, args.episodes, seed))
+    with hold(out, "--out"):  # a second run on this folder would count the first one's rows as its own
+        rows = evaluate(scenario, args.policy, targets, num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
+        wall = time.perf_counter() - start
+        print(report(out, rows, scenario, args.policy, targets, num_auvs, args.episodes, seed))
     resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
     print(f"wall time {wall:.0f} s for {len(ran)} episodes ({args.workers} workers){resumed}; results in {out}/")
     return 0
@@ -168,6 +172,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job: train the demo config, evaluate it against the baselines, show the team."""
+    import contextlib
+
+    from acsla import paths
+    from acsla.folder_lock import hold
+    from acsla.learning.config import DQNConfig, load_config
+
+    out = Path(args.out)
+    cfg = load_config(DQNConfig, paths.ROOT / "train" / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
+    with contextlib.ExitStack() as held:  # the demo's folder, its run folder and its evaluation folder
+        for folder, option in ((out, "--out"), (Path(cfg.run.out), "run.out"), (out / "eval", "--out")):
+            held.enter_context(hold(folder, option))
+        return _demo(args, cfg, out)
+
+
+def _demo(args: argparse.Namespace, cfg, out: Path) -> int:
+    """cmd_demo's work, while it holds its folders."""
     import runpy
     import time
 
@@ -175,14 +195,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from acsla.evaluate import evaluate, report
     from acsla.learning.checkpoint import load_checkpoint
     from acsla.learning.common import load_policy
-    from acsla.learning.config import DQNConfig, load_config
     from acsla.policies import BASELINES
     from acsla.render import VideoOptions, render_mission
     from acsla.scenario import load_scenario
     from acsla.task import CooperativeSearch
 
-    out = Path(args.out)
-    cfg = load_config(DQNConfig, paths.ROOT / "train" / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
     start = time.perf_counter()
     checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=not args.no_progress)
     trained = time.perf_counter() - start
