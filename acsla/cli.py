@@ -40,7 +40,9 @@ def _parse_route(text: str) -> list[tuple[float, float]]:
 
 def _check_policy(name: str, known) -> None:
     """A known searcher name, or a checkpoint that loads (its error as one line)."""
-    if name.endswith(".pt"):
+    from acsla.searchers import is_checkpoint
+
+    if is_checkpoint(name):
         from acsla.learning.checkpoint import CheckpointError
         from acsla.learning.common import load_policy
 
@@ -89,9 +91,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from acsla.policies import POLICIES, make_policy
+    from acsla.policies import POLICIES
     from acsla.render import VideoOptions, render_mission
     from acsla.scenario import load_scenario
+    from acsla.searchers import make_searcher
     from acsla.task import CooperativeSearch
 
     scenario = _load(args)
@@ -110,7 +113,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         scenario = load_scenario(scenario, {"mission.waypoints": [[list(p) for p in r] for r in routes]})
     options.check(scenario.team.num_auvs)
     task = CooperativeSearch(scenario, seed=args.seed)
-    policy = make_policy(args.policy, np.random.default_rng(scenario.seed if args.seed is None else args.seed))
+    policy = make_searcher(args.policy, np.random.default_rng(scenario.seed if args.seed is None else args.seed))
     frames = render_mission(task, policy, Path(args.out), options, snapshot=args.snapshot, progress=not args.no_progress)
     seconds = frames / options.fps
     summary = task.episode_summary()

@@ -81,7 +81,7 @@ def play(env, policy, seed: int) -> dict[str, float]:
 def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
     """One seeded episode; returns its metrics, its entropy curve and, if asked, the final team map."""
     from acsla.metrics import team_map
-    from acsla.policies import make_policy
+    from acsla.searchers import make_searcher
     from acsla.task import make_env
 
     config = (json.dumps(job.scenario, sort_keys=True), job.targets, job.num_auvs)
@@ -91,7 +91,7 @@ def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
     task = env.task
     row: dict[str, Any] = dict(zip(KEY, job.key))
     row["fusion"] = task.scenario.fusion.mode
-    row.update(play(env, make_policy(job.policy, np.random.default_rng(job.seed)), job.seed))
+    row.update(play(env, make_searcher(job.policy, np.random.default_rng(job.seed)), job.seed))
     out = {"row": row, "entropy": np.asarray(task.metrics.entropy, dtype=np.float32)}
     if keep_map:
         out["team_map"] = team_map(task.belief.P, task.world.active).reshape(task.scenario.region.cells[::-1])

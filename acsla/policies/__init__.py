@@ -15,12 +15,8 @@ POLICIES = (*BASELINES, "waypoints")  # waypoints: the scenario's mission routes
 
 
 def make_policy(name: str, rng: np.random.Generator) -> Policy:
-    """A baseline by name (`rng` feeds the random ones), or a trained policy from a checkpoint
-    file (`runs/<run>/checkpoint.pt`)."""
-    if name.endswith(".pt"):
-        from acsla.learning.common import load_policy
-
-        return load_policy(name)
+    """A baseline by name (`rng` feeds the random ones). Trained policies live in the learning
+    layer above this package: acsla.searchers.make_searcher loads those too."""
     if name == "random":
         return RandomSearch(rng)
     if name == "lawnmower":
@@ -31,7 +27,7 @@ def make_policy(name: str, rng: np.random.Generator) -> Policy:
         return GreedyInformation()
     if name == "waypoints":
         return Waypoints()
-    raise ValueError(f"unknown policy {name!r} (known: {', '.join(POLICIES)})")
+    raise ValueError(f"unknown policy {name!r} (known: {', '.join(POLICIES)}; a checkpoint .pt file loads through acsla.searchers)")
 
 
 __all__ = ["BASELINES", "POLICIES", "Policy", "make_policy"]
