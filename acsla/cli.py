@@ -62,9 +62,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     from acsla.learning.config import DDPGConfig, DQNConfig, load_config
 
     configs = {"dqn": DQNConfig, "ddpg": DDPGConfig}
-    config = Path(args.config) if args.config else paths.ROOT / "train" / f"{args.algorithm}.yaml"
+    config = Path(args.config) if args.config else paths.TRAIN / f"{args.algorithm}.yaml"
     cfg = load_config(configs[args.algorithm], config, dict(parse_assignment(a) for a in args.assignments))
-    script = runpy.run_path(str(paths.ROOT / "train" / f"{args.algorithm}.py"))
+    script = runpy.run_path(str(paths.TRAIN / f"{args.algorithm}.py"))
     from acsla.folder_lock import hold
     from acsla.learning.checkpoint import CheckpointError
 
@@ -182,7 +182,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from acsla.learning.config import DQNConfig, load_config
 
     out = Path(args.out)
-    cfg = load_config(DQNConfig, paths.ROOT / "train" / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
+    cfg = load_config(DQNConfig, paths.TRAIN / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
     with contextlib.ExitStack() as held:  # the demo's folder, its run folder and its evaluation folder
         for folder, option in ((out, "--out"), (Path(cfg.run.out), "run.out"), (out / "eval", "--out")):
             held.enter_context(hold(folder, option))
@@ -204,7 +204,7 @@ def _demo(args: argparse.Namespace, cfg, out: Path) -> int:
     from acsla.task import CooperativeSearch
 
     start = time.perf_counter()
-    checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=not args.no_progress)
+    checkpoint = runpy.run_path(str(paths.TRAIN / "dqn.py"))["main"](cfg, progress=not args.no_progress)
     trained = time.perf_counter() - start
     print(f"trained the demo DQN in {trained / 60:.1f} min: {checkpoint}")
     best = checkpoint.parent / "best.pt"

@@ -114,13 +114,15 @@ def curve_name(policy: str, targets: int, num_auvs: int, seed: int) -> str:
 
 
 def _portable(data: dict[str, Any]) -> dict[str, Any]:
-    """The scenario as JSON data, with a heightmap inside the checkout named relative to it (so a
-    results folder can be resumed from another clone)."""
-    from acsla.paths import ROOT
+    """The scenario as JSON data, with a shipped heightmap named assets/... and one inside the
+    checkout relative to it (so a results folder resumes from another clone or an installed wheel)."""
+    from acsla.paths import ASSETS, ROOT
 
     data = json.loads(json.dumps(data))
     path = Path(data["seabed"]["heightmap"])
-    if path.is_relative_to(ROOT):
+    if path.is_relative_to(ASSETS):
+        data["seabed"]["heightmap"] = str(Path("assets") / path.relative_to(ASSETS))
+    elif path.is_relative_to(ROOT):
         data["seabed"]["heightmap"] = str(path.relative_to(ROOT))
     return data
 
