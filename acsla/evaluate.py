@@ -4,7 +4,8 @@ and team size; per-episode metrics, a Table-1 layout, entropy curves and a final
 Episode e of every configuration uses seed `seed + e`, so every policy meets the same target
 layouts. Episodes run in worker processes (one MuJoCo world per configuration and worker); rows
 are appended to `episodes.csv` as they finish, and a rerun with the same output folder skips the
-episodes already there, so a long job can be resumed.
+episodes already there, so a long job can be resumed. The entropy curves and final maps go into
+one `curves.npz` per folder (acsla/curves.py).
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from acsla.config import ConfigError
+from acsla.curves import STAGING, Curves, consolidate, stage
 
 SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
@@ -189,8 +191,7 @@ def evaluate(
     if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets)):
         raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
     csv_path = out / "episodes.csv"
-    curves_dir = out / "curves"
-    curves_dir.mkdir(exist_ok=True)
+    (out / STAGING).mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
     on_file = read_rows(csv_path)
     done = {tuple(r[k] for k in KEY) for r in on_file}
@@ -212,10 +213,7 @@ def evaluate(
                 job = futures[future]
                 result = future.result()
                 # Curves first, then the row: a row on file always has its curve.
-                name = curve_name(job.policy, job.targets, job.num_auvs, job.seed)
-                np.save(curves_dir / f"{name}.npy", result["entropy"])
-                if "team_map" in result:
-                    np.savez(curves_dir / f"{name}_map.npz", team_map=result["team_map"], targets=result["targets"])
+                stage(out, curve_name(job.policy, job.targets, job.num_auvs, job.seed), result["entropy"], result.get("team_map"), result.get("targets"))
                 writer.writerow(result["row"])
                 f.flush()
                 if on_row is not None:
@@ -223,6 +221,7 @@ def evaluate(
         except BaseException:  # Ctrl-C, kill, a failed episode: the rows on file stand, the workers stop now
             _stop_workers(pool)
             raise
+    consolidate(out)  # this run's curves (and any a killed run left staged) into curves.npz
     wanted = {j.key for j in jobs}
     return [r for r in read_rows(csv_path) if tuple(r[k] for k in KEY) in wanted]
 
@@ -308,11 +307,11 @@ def paired(rows: list[dict[str, Any]], policies: list[str], reference: str = REF
 def entropy_curves(out: Path, rows: list[dict[str, Any]], k_max: int) -> dict[tuple, np.ndarray]:
     """Mean team entropy per step per (policy, targets, AUVs); a finished episode keeps its last value."""
     groups: dict[tuple, list[np.ndarray]] = {}
+    stored = Curves(out)
     for r in rows:
-        path = out / "curves" / f"{curve_name(r['policy'], r['targets'], r['num_auvs'], r['seed'])}.npy"
-        if not path.exists():
+        curve = stored.entropy(curve_name(r["policy"], r["targets"], r["num_auvs"], r["seed"]))
+        if curve is None:
             continue
-        curve = np.load(path)
         padded = np.full(k_max, curve[-1] if curve.size else np.nan)
         padded[: curve.size] = curve[:k_max]
         groups.setdefault((r["policy"], r["targets"], r["num_auvs"]), []).append(padded)
@@ -353,11 +352,11 @@ def report(out: Path, rows: list[dict[str, Any]], scenario, policies: list[str],
     if len(num_auvs) > 1:
         entropy_plot({k: v for k, v in named.items() if k[1] == targets[0]}, out / "entropy_by_team_size.png", "num_auvs", f"Team-map entropy by team size, {targets[0]} targets")
     maps = {}
+    stored = Curves(out)
     for p, label in zip(policies, labels):
-        path = out / "curves" / f"{curve_name(p, targets[0], first, seed)}_map.npz"
-        if path.exists():
-            data = np.load(path)
-            maps[label] = (data["team_map"], data["targets"])
+        kept = stored.final_map(curve_name(p, targets[0], first, seed))
+        if kept is not None:
+            maps[label] = kept
     if maps:
         team_map_plot(maps, out / "final_map.png", scenario.region.cell_size)
     return text

@@ -169,3 +169,43 @@ def test_cli_bench_takes_the_scenario_files_seed(tmp_path, monkeypatch):
     assert seen == {"seed": 7, "n": 5}  # the CLI used to fly seed 0
     assert main(["bench", "world", "--scenario", str(scenario), "--seed", "3"]) == 0
     assert seen["seed"] == 3
+
+
+def test_curves_are_one_file_per_folder_and_old_folders_convert_to_identical_reports(tmp_path):
+    """Every row's curve (and seed 0's final maps) lands in curves.npz, no per-episode files are
+    left, and a folder in the old layout (curves/<name>.npy, <name>_map.npz) converts into the
+    same store, from which the plots and details.md regenerate byte for byte."""
+    import shutil
+
+    from acsla.curves import Curves, consolidate
+    from acsla.evaluate import curve_name, report
+
+    scenario = load_scenario("paper", **{"episode.k_max": 8})
+    out = tmp_path / "new"
+    args = (scenario, ["greedy", "random"], [2, 3], [4], 2, 0)
+    rows = evaluate(*args[:6], out, workers=1, progress=False)
+    report(out, rows, *args)
+    assert not (out / "curves").exists() and (out / "curves.npz").exists()
+    stored = Curves(out)
+    for r in rows:
+        name = curve_name(r["policy"], r["targets"], r["num_auvs"], r["seed"])
+        assert len(stored.entropy(name)) == r["search_time"]
+        assert (stored.final_map(name) is not None) == (r["seed"] == 0)
+    # the same folder as the old writer left it, converted
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    (old / "curves.npz").unlink()
+    (old / "curves").mkdir()
+    for r in rows:
+        name = curve_name(r["policy"], r["targets"], r["num_auvs"], r["seed"])
+        np.save(old / "curves" / f"{name}.npy", stored.entropy(name))
+        if r["seed"] == 0:
+            team_map, targets = stored.final_map(name)
+            np.savez(old / "curves" / f"{name}_map.npz", team_map=team_map, targets=targets)
+    consolidate(old)
+    assert not (old / "curves").exists()
+    with np.load(out / "curves.npz") as a, np.load(old / "curves.npz") as b:
+        assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+    report(old, read_rows(old / "episodes.csv"), *args)
+    for name in ("details.md", "table1.md", "entropy.png", "final_map.png"):
+        assert (old / name).read_bytes() == (out / name).read_bytes(), name

@@ -84,3 +84,10 @@ def test_second_process_exits_2_and_a_killed_holder_leaves_the_folder_resumable(
     assert f"for 2 episodes (1 workers), {len(kept)} more were already in {out}" in resumed.stdout
     rows = _rows(out / "episodes.csv")
     assert len(rows) == len(set(rows)) == total and rows[: len(kept)] == kept
+    # the killed run's staged curves and the resumed run's are merged into the one file
+    from acsla.curves import Curves
+    from acsla.evaluate import curve_name
+
+    assert not (out / "curves").exists()
+    stored = Curves(out)
+    assert all(stored.entropy(curve_name(p, int(t), int(n), int(s))) is not None for p, t, n, s in rows)
