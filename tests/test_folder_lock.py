@@ -28,17 +28,22 @@ def test_a_held_folder_refuses_a_second_holder_until_released(tmp_path):
 def test_a_forked_child_does_not_keep_the_lock(tmp_path):
     """The evaluator's workers are forked: one still running after its parent was killed must
     not keep the folder locked."""
+    ready, started = os.pipe()
     with hold(tmp_path):
         child = os.fork()
         if child == 0:  # the worker: lives on for a while, holding whatever it inherited
+            os.write(started, b"!")  # os.fork has returned here, so the at-fork handlers have run
             time.sleep(5)
             os._exit(0)
+    os.read(ready, 1)
     try:
         with hold(tmp_path):  # the parent is gone (released), the child still runs
             assert os.waitpid(child, os.WNOHANG) == (0, 0)
     finally:
         os.kill(child, signal.SIGKILL)
         os.waitpid(child, 0)
+        os.close(ready)
+        os.close(started)
 
 
 @pytest.mark.parametrize("command", [
