@@ -18,7 +18,7 @@ EXIT_USAGE = 2
 def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper", help="a shipped scenario name or a YAML file (default: paper)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override one scenario field, e.g. --set sonar.d_max=20 or --set num_auvs=3 (repeatable)")
-    parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's; evaluate: episode e uses seed + e)")
+    parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's seed; evaluate: episode e uses seed + e)")
 
 
 def _load(args: argparse.Namespace):
@@ -40,7 +40,9 @@ def _parse_route(text: str) -> list[tuple[float, float]]:
 
 def _check_policy(name: str, known) -> None:
     """A known searcher name, or a checkpoint that loads (its error as one line)."""
-    if name.endswith(".pt"):
+    from acsla.searchers import is_checkpoint
+
+    if is_checkpoint(name):
         from acsla.learning.checkpoint import CheckpointError
         from acsla.learning.common import load_policy
 
@@ -60,13 +62,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     from acsla.learning.config import DDPGConfig, DQNConfig, load_config
 
     configs = {"dqn": DQNConfig, "ddpg": DDPGConfig}
-    config = Path(args.config) if args.config else paths.ROOT / "train" / f"{args.algorithm}.yaml"
+    config = Path(args.config) if args.config else paths.TRAIN / f"{args.algorithm}.yaml"
     cfg = load_config(configs[args.algorithm], config, dict(parse_assignment(a) for a in args.assignments))
-    script = runpy.run_path(str(paths.ROOT / "train" / f"{args.algorithm}.py"))
+    script = runpy.run_path(str(paths.TRAIN / f"{args.algorithm}.py"))
+    from acsla.folder_lock import hold
     from acsla.learning.checkpoint import CheckpointError
 
     try:
-        checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
+        with hold(Path(cfg.run.out), "run.out"):  # one run per run folder (checkpoints, logs)
+            checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
     except CheckpointError as err:
         raise ConfigError("--resume", str(err)) from None
     print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/")
@@ -87,9 +91,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from acsla.policies import POLICIES, make_policy
+    from acsla.policies import POLICIES
     from acsla.render import VideoOptions, render_mission
     from acsla.scenario import load_scenario
+    from acsla.searchers import make_searcher
     from acsla.task import CooperativeSearch
 
     scenario = _load(args)
@@ -108,7 +113,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         scenario = load_scenario(scenario, {"mission.waypoints": [[list(p) for p in r] for r in routes]})
     options.check(scenario.team.num_auvs)
     task = CooperativeSearch(scenario, seed=args.seed)
-    policy = make_policy(args.policy, np.random.default_rng(scenario.seed if args.seed is None else args.seed))
+    policy = make_searcher(args.policy, np.random.default_rng(scenario.seed if args.seed is None else args.seed))
     frames = render_mission(task, policy, Path(args.out), options, snapshot=args.snapshot, progress=not args.no_progress)
     seconds = frames / options.fps
     summary = task.episode_summary()
@@ -124,7 +129,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from acsla.scenario import MAX_AUVS
 
     scenario = _load(args)
-    seed = 0 if args.seed is None else args.seed
+    seed = scenario.seed if args.seed is None else args.seed
     if args.what == "world":
         bench_world(scenario, steps=args.steps, repeats=args.repeats, seed=seed)
     elif args.what == "train":
@@ -161,13 +166,17 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
     from acsla.evaluate import evaluate, report
+    from acsla.folder_lock import hold
     from acsla.policies import BASELINES
 
     scenario = _load(args)
+    # The scenario's own team size and target count stand unless an option names others
+    targets = args.targets or [scenario.targets.count]
+    num_auvs = args.num_auvs or [scenario.team.num_auvs]
     for name in args.policy:
         _check_policy(name, BASELINES)
-    for n in args.num_auvs:  # validate every configuration before any work starts
-        for t in args.targets:
+    for n in num_auvs:  # validate every configuration before any work starts
+        for t in targets:
             from acsla.scenario import load_scenario
 
             load_scenario(scenario, {"team.num_auvs": n, "targets.count": t})
@@ -177,9 +186,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     seed = scenario.seed if args.seed is None else args.seed
     ran: list[dict] = []
-    rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
-    wall = time.perf_counter() - start
-    print(report(out, rows, scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed))
+    with hold(out, "--out"):  # a second run on this folder would count the first one's rows as its own
+        rows = evaluate(scenario, args.policy, targets, num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
+        wall = time.perf_counter() - start
+        print(report(out, rows, scenario, args.policy, targets, num_auvs, args.episodes, seed))
     resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
     print(f"wall time {wall:.0f} s for {len(ran)} episodes ({args.workers} workers){resumed}; results in {out}/")
     return 0
@@ -187,6 +197,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job: train the demo config, evaluate it against the baselines, show the team."""
+    import contextlib
+
+    from acsla import paths
+    from acsla.folder_lock import hold
+    from acsla.learning.config import DQNConfig, load_config
+
+    out = Path(args.out)
+    cfg = load_config(DQNConfig, paths.TRAIN / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
+    with contextlib.ExitStack() as held:  # the demo's folder, its run folder and its evaluation folder
+        for folder, option in ((out, "--out"), (Path(cfg.run.out), "run.out"), (out / "eval", "--out")):
+            held.enter_context(hold(folder, option))
+        return _demo(args, cfg, out)
+
+
+def _demo(args: argparse.Namespace, cfg, out: Path) -> int:
+    """cmd_demo's work, while it holds its folders."""
     import runpy
     import time
 
@@ -194,16 +220,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from acsla.evaluate import evaluate, report
     from acsla.learning.checkpoint import load_checkpoint
     from acsla.learning.common import load_policy
-    from acsla.learning.config import DQNConfig, load_config
     from acsla.policies import BASELINES
     from acsla.render import VideoOptions, render_mission
     from acsla.scenario import load_scenario
     from acsla.task import CooperativeSearch
 
-    out = Path(args.out)
-    cfg = load_config(DQNConfig, paths.ROOT / "train" / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
     start = time.perf_counter()
-    checkpoint = runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, progress=not args.no_progress)
+    checkpoint = runpy.run_path(str(paths.TRAIN / "dqn.py"))["main"](cfg, progress=not args.no_progress)
     trained = time.perf_counter() - start
     print(f"trained the demo DQN in {trained / 60:.1f} min: {checkpoint}")
     best = checkpoint.parent / "best.pt"
@@ -213,8 +236,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         checkpoint = best
     scenario = load_scenario(cfg.env.scenario, cfg.env.overrides)
     policies = [str(checkpoint), *BASELINES]
-    rows = evaluate(scenario, policies, args.targets, [scenario.team.num_auvs], args.episodes, args.seed, out / "eval", workers=args.workers, progress=not args.no_progress)
-    print(report(out / "eval", rows, scenario, policies, args.targets, [scenario.team.num_auvs], args.episodes, args.seed))
+    targets = args.targets or [scenario.targets.count]  # the trained scenario's, unless asked
+    rows = evaluate(scenario, policies, targets, [scenario.team.num_auvs], args.episodes, args.seed, out / "eval", workers=args.workers, progress=not args.no_progress)
+    print(report(out / "eval", rows, scenario, policies, targets, [scenario.team.num_auvs], args.episodes, args.seed))
     task = CooperativeSearch(scenario, seed=args.seed)
     video = out / "trained_team.mp4"
     render_mission(task, load_policy(checkpoint), video, VideoOptions(steps=args.video_steps), snapshot=out / "trained_team.png", progress=not args.no_progress)
@@ -248,8 +272,8 @@ def make_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="run seeded episodes and report the paper's Table 1, entropy curves and maps")
     _scenario_args(evaluate)
     evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="baselines to evaluate")
-    evaluate.add_argument("--targets", nargs="+", type=int, default=[2, 3, 4], help="target counts (default: 2 3 4)")
-    evaluate.add_argument("--num-auvs", nargs="+", type=int, default=[4], help="team sizes (default: 4; 3 4 5 6 7 gives Fig. 7)")
+    evaluate.add_argument("--targets", nargs="+", type=int, default=None, help="target counts (default: the scenario's targets.count; 2 3 4 gives Table 1)")
+    evaluate.add_argument("--num-auvs", nargs="+", type=int, default=None, help="team sizes (default: the scenario's team.num_auvs; 3 4 5 6 7 gives Fig. 7)")
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
     evaluate.add_argument("--out", default="results", help="output folder; a rerun resumes what is there (default: results)")
     evaluate.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
@@ -259,7 +283,7 @@ def make_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the main job: train the demo DQN, evaluate it against the baselines, render the trained team")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
     demo.add_argument("--episodes", type=int, default=10, help="evaluation episodes per policy and target count (default: 10)")
-    demo.add_argument("--targets", nargs="+", type=int, default=[3], help="target counts to evaluate (default: 3)")
+    demo.add_argument("--targets", nargs="+", type=int, default=None, help="target counts to evaluate (default: the training scenario's targets.count)")
     demo.add_argument("--seed", type=int, default=1000, help="first evaluation seed (default: 1000, unseen in training)")
     demo.add_argument("--workers", type=int, default=2)
     demo.add_argument("--video-steps", type=int, default=200, help="decision steps in the video (default: 200)")

@@ -4,7 +4,8 @@ and team size; per-episode metrics, a Table-1 layout, entropy curves and a final
 Episode e of every configuration uses seed `seed + e`, so every policy meets the same target
 layouts. Episodes run in worker processes (one MuJoCo world per configuration and worker); rows
 are appended to `episodes.csv` as they finish, and a rerun with the same output folder skips the
-episodes already there, so a long job can be resumed.
+episodes already there, so a long job can be resumed. The entropy curves and final maps go into
+one `curves.npz` per folder (acsla/curves.py).
 """
 from __future__ import annotations
 
@@ -23,7 +24,9 @@ from typing import Any, Callable
 import numpy as np
 
 from acsla.config import ConfigError
+from acsla.curves import STAGING, Curves, consolidate, stage
 
+SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
 KEY = ("policy", "targets", "num_auvs", "seed")
 
@@ -80,7 +83,7 @@ def play(env, policy, seed: int) -> dict[str, float]:
 def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
     """One seeded episode; returns its metrics, its entropy curve and, if asked, the final team map."""
     from acsla.metrics import team_map
-    from acsla.policies import make_policy
+    from acsla.searchers import make_searcher
     from acsla.task import make_env
 
     config = (json.dumps(job.scenario, sort_keys=True), job.targets, job.num_auvs)
@@ -90,7 +93,7 @@ def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
     task = env.task
     row: dict[str, Any] = dict(zip(KEY, job.key))
     row["fusion"] = task.scenario.fusion.mode
-    row.update(play(env, make_policy(job.policy, np.random.default_rng(job.seed)), job.seed))
+    row.update(play(env, make_searcher(job.policy, np.random.default_rng(job.seed)), job.seed))
     out = {"row": row, "entropy": np.asarray(task.metrics.entropy, dtype=np.float32)}
     if keep_map:
         out["team_map"] = team_map(task.belief.P, task.world.active).reshape(task.scenario.region.cells[::-1])
@@ -113,15 +116,35 @@ def curve_name(policy: str, targets: int, num_auvs: int, seed: int) -> str:
 
 
 def _portable(data: dict[str, Any]) -> dict[str, Any]:
-    """The scenario as JSON data, with a heightmap inside the checkout named relative to it (so a
-    results folder can be resumed from another clone)."""
-    from acsla.paths import ROOT
+    """The scenario as JSON data, with a shipped heightmap named assets/... and one inside the
+    checkout relative to it (so a results folder resumes from another clone or an installed wheel)."""
+    from acsla.paths import ASSETS, ROOT
 
     data = json.loads(json.dumps(data))
     path = Path(data["seabed"]["heightmap"])
-    if path.is_relative_to(ROOT):
+    if path.is_relative_to(ASSETS):
+        data["seabed"]["heightmap"] = str(Path("assets") / path.relative_to(ASSETS))
+    elif path.is_relative_to(ROOT):
         data["seabed"]["heightmap"] = str(path.relative_to(ROOT))
     return data
+
+
+def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[int]) -> dict[str, Any]:
+    """The scenario as a folder's episodes ran it: every field as given, and the team sizes and
+    target counts that ran (one value, or the sorted list when the folder holds several)."""
+    stamp = _portable(data)
+    for (section, name), ran in zip(SWEPT, (sorted(set(num_auvs)), sorted(set(targets)))):
+        stamp[section][name] = ran[0] if len(ran) == 1 else ran
+    return stamp
+
+
+def same_setup(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Two recorded scenarios equal but for the swept fields, whose values every row carries."""
+    a, b = copy.deepcopy(a), copy.deepcopy(b)
+    for section, name in SWEPT:
+        for d in (a, b):
+            d.get(section, {}).pop(name, None)
+    return a == b
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -165,15 +188,15 @@ def evaluate(
     # Resuming is only meaningful with the same scenario: refuse to mix results.
     data = scenario.to_dict()
     stamp = out / "scenario.json"
-    recorded = _portable(data)
-    if stamp.exists() and json.loads(stamp.read_text()) != recorded:
+    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets)):
         raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
-    stamp.write_text(json.dumps(recorded, indent=1, sort_keys=True))
     csv_path = out / "episodes.csv"
-    curves_dir = out / "curves"
-    curves_dir.mkdir(exist_ok=True)
+    (out / STAGING).mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
-    done = {tuple(r[k] for k in KEY) for r in read_rows(csv_path)}
+    on_file = read_rows(csv_path)
+    done = {tuple(r[k] for k in KEY) for r in on_file}
+    ran = recorded_scenario(data, [*num_auvs, *(r["num_auvs"] for r in on_file)], [*targets, *(r["targets"] for r in on_file)])
+    stamp.write_text(json.dumps(ran, indent=1, sort_keys=True))
     # Episode-major order: a long run stopped at any point leaves every cell with about the same
     # number of episodes, so its partial table is already fair.
     jobs = [Job(data, p, t, n, seed + e) for e in range(episodes) for p in policies for t in targets for n in num_auvs]
@@ -190,10 +213,7 @@ def evaluate(
                 job = futures[future]
                 result = future.result()
                 # Curves first, then the row: a row on file always has its curve.
-                name = curve_name(job.policy, job.targets, job.num_auvs, job.seed)
-                np.save(curves_dir / f"{name}.npy", result["entropy"])
-                if "team_map" in result:
-                    np.savez(curves_dir / f"{name}_map.npz", team_map=result["team_map"], targets=result["targets"])
+                stage(out, curve_name(job.policy, job.targets, job.num_auvs, job.seed), result["entropy"], result.get("team_map"), result.get("targets"))
                 writer.writerow(result["row"])
                 f.flush()
                 if on_row is not None:
@@ -201,6 +221,7 @@ def evaluate(
         except BaseException:  # Ctrl-C, kill, a failed episode: the rows on file stand, the workers stop now
             _stop_workers(pool)
             raise
+    consolidate(out)  # this run's curves (and any a killed run left staged) into curves.npz
     wanted = {j.key for j in jobs}
     return [r for r in read_rows(csv_path) if tuple(r[k] for k in KEY) in wanted]
 
@@ -286,11 +307,11 @@ def paired(rows: list[dict[str, Any]], policies: list[str], reference: str = REF
 def entropy_curves(out: Path, rows: list[dict[str, Any]], k_max: int) -> dict[tuple, np.ndarray]:
     """Mean team entropy per step per (policy, targets, AUVs); a finished episode keeps its last value."""
     groups: dict[tuple, list[np.ndarray]] = {}
+    stored = Curves(out)
     for r in rows:
-        path = out / "curves" / f"{curve_name(r['policy'], r['targets'], r['num_auvs'], r['seed'])}.npy"
-        if not path.exists():
+        curve = stored.entropy(curve_name(r["policy"], r["targets"], r["num_auvs"], r["seed"]))
+        if curve is None:
             continue
-        curve = np.load(path)
         padded = np.full(k_max, curve[-1] if curve.size else np.nan)
         padded[: curve.size] = curve[:k_max]
         groups.setdefault((r["policy"], r["targets"], r["num_auvs"]), []).append(padded)
@@ -331,11 +352,11 @@ def report(out: Path, rows: list[dict[str, Any]], scenario, policies: list[str],
     if len(num_auvs) > 1:
         entropy_plot({k: v for k, v in named.items() if k[1] == targets[0]}, out / "entropy_by_team_size.png", "num_auvs", f"Team-map entropy by team size, {targets[0]} targets")
     maps = {}
+    stored = Curves(out)
     for p, label in zip(policies, labels):
-        path = out / "curves" / f"{curve_name(p, targets[0], first, seed)}_map.npz"
-        if path.exists():
-            data = np.load(path)
-            maps[label] = (data["team_map"], data["targets"])
+        kept = stored.final_map(curve_name(p, targets[0], first, seed))
+        if kept is not None:
+            maps[label] = kept
     if maps:
         team_map_plot(maps, out / "final_map.png", scenario.region.cell_size)
     return text
