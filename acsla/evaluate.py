@@ -25,6 +25,7 @@ import numpy as np
 
 from acsla.config import ConfigError
 from acsla.curves import STAGING, Curves, consolidate, stage
+from acsla.scenario import physics_as_recorded
 
 SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
@@ -144,6 +145,9 @@ def same_setup(a: dict[str, Any], b: dict[str, Any]) -> bool:
     for section, name in SWEPT:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
+    for d in (a, b):
+        if isinstance(d.get("physics"), dict):
+            d["physics"] = physics_as_recorded(d["physics"])
     return a == b
 
 

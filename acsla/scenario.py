@@ -507,6 +507,14 @@ def _resolve_heightmap(data: dict[str, Any], source: Path | None) -> None:
     data["seabed"] = {**seabed, "heightmap": str(path)}
 
 
+def physics_as_recorded(physics: dict[str, Any]) -> dict[str, Any]:
+    """A recorded physics section in today's terms: one written before the presets existed ran
+    the reference setting, so its missing fields are the reference preset's."""
+    if "preset" in physics:
+        return physics
+    return {**PHYSICS_PRESETS["reference"], "preset": "reference", **physics}
+
+
 def _expand_physics_preset(data: dict[str, Any], overrides: dict[str, Any]) -> None:
     """Fill the physics fields from the named preset. A preset named in the overrides replaces the
     scenario's physics fields (the overrides' own fields still win); a preset named only in the

@@ -120,3 +120,16 @@ def test_soak_episode_counts_no_faults_and_replays_from_its_seed():
     assert result["steps"] > 0 and all(result[k] == 0 for k in COUNTS), result
     assert draw_episodes(5, 7, 50, 32, ["paper", "rocky"]) == draw_episodes(5, 7, 50, 32, ["paper", "rocky"])
     assert {e.num_auvs for e in draw_episodes(60, 0, 50, 32, ["paper"])} <= set(range(1, 33))
+
+
+def test_results_recorded_before_the_presets_resume_as_the_reference_setting():
+    """A scenario.json from before the presets has the reference's three physics fields only."""
+    from acsla.evaluate import recorded_scenario, same_setup
+    from acsla.scenario import PHYSICS_PRESETS
+
+    old = recorded_scenario(load_scenario("paper", {"physics.preset": "reference"}).to_dict(), [4], [3])
+    old["physics"] = {k: old["physics"][k] for k in ("timestep", "substeps", "control_every", "water_density", "water_viscosity")}
+    reference = recorded_scenario(load_scenario("paper", {"physics.preset": "reference"}).to_dict(), [4], [3])
+    fast = recorded_scenario(load_scenario("paper").to_dict(), [4], [3])
+    assert same_setup(old, reference) and not same_setup(old, fast)
+    assert PHYSICS_PRESETS["reference"]["timestep"] == old["physics"]["timestep"]
