@@ -15,7 +15,6 @@ a hull heading into an edge or a corner turns back before it reaches it.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -138,12 +137,6 @@ class LineOfSight:
         return wrap(desired - heading)
 
 
-def lane_gap_limit(scenario: Scenario) -> float:
-    """The widest gap between neighbouring lanes at which a team flying them abreast still shares
-    maps: lane_overlap x R_c, a margin for AUVs lagging along their lanes (unbounded for one AUV)."""
-    return math.inf if scenario.team.num_auvs == 1 else scenario.planners.lane_overlap * scenario.team.communication_radius
-
-
 def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.ndarray]:
     """Boustrophedon passes flown abreast, one route per AUV.
 
@@ -153,14 +146,14 @@ def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.
     lanes' spacing decides whether they can share maps (a team split into separate strips never
     does, and its team map never converges). Fewer lanes than AUVs are re-spaced to one lane per
     AUV. Without `lanes`, they lie at most `mission.lane_spacing` apart, and no further than
-    `lane_gap_limit`. Lanes and their ends stay inside the boundary margin, where no heading is
+    `scenario.lane_gap_limit`. Lanes and their ends stay inside the boundary margin, where no heading is
     turned back by the guard.
     """
     sx, sy = scenario.region.size
     n = scenario.team.num_auvs
     inset = scenario.team.boundary_margin
     if lanes is None:
-        spacing = min(scenario.mission.lane_spacing, lane_gap_limit(scenario))
+        spacing = min(scenario.mission.lane_spacing, scenario.lane_gap_limit)
         count = max(int(np.ceil((sx - 2 * inset) / spacing)) + 1, n)
         lanes = np.linspace(inset, sx - inset, count)
     lanes = np.sort(np.clip(np.asarray(lanes, dtype=float), inset, sx - inset))

@@ -469,6 +469,14 @@ class Scenario:
     def decision_period(self) -> float:
         return self.physics.decision_period
 
+    @property
+    def lane_gap_limit(self) -> float:
+        """The widest gap between neighbouring lanes at which a team flying them abreast still
+        shares maps: planners.lane_overlap x R_c, a margin for AUVs lagging along their lanes
+        (unbounded for one AUV). A scenario rule, so that the autopilot's mission lanes (world
+        layer) and the lawnmower (policies) read one value without either knowing the other."""
+        return math.inf if self.team.num_auvs == 1 else self.planners.lane_overlap * self.team.communication_radius
+
     def to_dict(self) -> dict[str, Any]:
         return to_dict(self)
 

@@ -38,3 +38,17 @@ def test_baselines_load_without_the_learning_layer():
 def test_a_checkpoint_name_is_not_a_baseline():
     with pytest.raises(ValueError, match="acsla.searchers"):
         make_policy("runs/dqn/checkpoint.pt", np.random.default_rng(0))
+
+
+def test_the_world_layer_reads_no_planner_settings():
+    """The physical layer (world, autopilot, simulation, sonar) flies missions; the planners'
+    settings belong to the policies above it (a rule both need lives on the Scenario)."""
+    folder = Path(acsla.policies.__file__).parent.parent
+    found = []
+    for name in ("world.py", "autopilot.py", "simulation.py", "sonar.py", "seabed.py"):
+        for node in ast.walk(ast.parse((folder / name).read_text())):
+            if isinstance(node, ast.Attribute) and node.attr == "planners":
+                found.append(f"{name}:{node.lineno}")
+            if isinstance(node, (ast.Import, ast.ImportFrom)) and any(n.startswith("acsla.policies") for n in ([node.module] if isinstance(node, ast.ImportFrom) and node.module else [a.name for a in getattr(node, "names", [])])):
+                found.append(f"{name}:{node.lineno} imports policies")
+    assert not found, found

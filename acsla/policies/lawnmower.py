@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from acsla.autopilot import LineOfSight, lane_gap_limit, lane_routes
+from acsla.autopilot import LineOfSight, lane_routes
 from acsla.policies.base import steer
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
@@ -33,7 +33,7 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
 
     A team flies its lanes abreast, so neighbouring AUVs are one lane apart: where the swath is
     wider than the communication range allows, the lanes are re-spaced evenly to at most
-    autopilot.lane_gap_limit (or the AUVs would never share a map), and to no more than the swaths
+    scenario.lane_gap_limit (or the AUVs would never share a map), and to no more than the swaths
     allow anywhere along the way.
     """
     sx, sy = scenario.region.size
@@ -52,7 +52,7 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
     lanes = [min(max(margin, half(0.0)), sx - margin)]
     while lanes[-1] + half(lanes[-1]) < sx and lanes[-1] < sx - margin:
         lanes.append(min(lanes[-1] + step(lanes[-1]), sx - margin))
-    link = lane_gap_limit(scenario)
+    link = scenario.lane_gap_limit
     if len(lanes) > 1 and np.diff(lanes).max() > link:
         count = int(np.ceil((lanes[-1] - lanes[0]) / link)) + 1
         while True:  # ends: step(x) >= lane_overlap x one cell
