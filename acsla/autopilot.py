@@ -110,10 +110,12 @@ class LineOfSight:
         self.lookahead = lookahead
         self.acceptance = acceptance_radius
         self.index = np.zeros(len(self.routes), dtype=int)
+        self.laps = np.zeros(len(self.routes), dtype=int)  # times each route was flown to its end
         self.previous: list[np.ndarray | None] = [None] * len(self.routes)
 
     def reset(self) -> None:
         self.index[:] = 0
+        self.laps[:] = 0
         self.previous = [None] * len(self.routes)
 
     def heading_change(self, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -123,6 +125,7 @@ class LineOfSight:
             target = route[self.index[i]]
             if np.linalg.norm(target - xy[i]) < self.acceptance:
                 self.previous[i] = target
+                self.laps[i] += self.index[i] == len(route) - 1
                 self.index[i] = (self.index[i] + 1) % len(route)
                 target = route[self.index[i]]
             start = self.previous[i] if self.previous[i] is not None else xy[i]

@@ -352,6 +352,7 @@ class Planners:
     random_turn_probability: float = 0.1  # random search: chance per step of picking a new heading
     lane_quality: float = 0.8  # lawnmower: the swath is where p_d - 0.5 is at least this share of its value straight down
     lane_overlap: float = 0.9  # lawnmower: lane spacing = overlap x (sum of the two half-swaths), at most overlap x R_c
+    lawnmower_reacquire: bool = True  # lawnmower: once its lanes are flown an AUV goes over the cells still undecided (false: flies its lanes again, as before)
     coverage_arrive: float = 1.0  # m; coverage control: closer to the centroid than this, aim past it
     greedy_horizon: int = 3  # decision steps looked ahead per candidate turn
     greedy_candidates: int = 7  # evenly spaced heading changes in [-theta_max, theta_max]

@@ -238,3 +238,15 @@ def test_own_credit_pays_only_for_an_auvs_own_scan(mode):
         runs[credit] = np.array(rs)
     # the same episode (rewards do not steer it); teammates' shared looks count only for "team"
     assert (runs["team"] >= runs["own"] - 1e-12).mean() > 0.9 and (runs["team"] > runs["own"] + 1e-6).any()
+
+
+@pytest.mark.parametrize("terrain", ["seamount", "trench"])
+def test_lawnmower_reacquires_what_its_lanes_missed_on_steep_terrain_and_after_a_dropout(terrain):
+    """Steep flanks hide cells from the lanes, and a lost AUV leaves its lanes unflown: flying
+    the lanes again never decides them (k_max), the re-acquisition phase does."""
+    faults = {"fusion.mode": "exact_once", "fusion.link_loss": 0.2, "fusion.dropouts": [{"auv": 3, "step": 60}], "episode.k_max": 400}
+    env, *_ = run("lawnmower", env=make_env(terrain, seed=0, **faults))
+    summary = env.task.episode_summary()
+    assert env.task.done and summary["search_time"] < 400 and summary["accuracy"] == 1.0, summary
+    env, *_ = run("lawnmower", env=make_env(terrain, seed=0, **faults, **{"planners.lawnmower_reacquire": False}))
+    assert not env.task.done and env.task.episode_summary()["hit_k_max"] == 1.0

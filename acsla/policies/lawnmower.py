@@ -1,6 +1,9 @@
 """Lawnmower coverage: north-south lanes spaced by the sonar's swath at the local depth, flown
 abreast by the team in boustrophedon passes (autopilot.lane_routes) under the world layer's
-line-of-sight guidance."""
+line-of-sight guidance, then a re-acquisition phase as a real survey flies it: an AUV whose lanes
+are flown goes back to the cells its map still holds undecided, passing over each one (straight
+down the terrain hides nothing), the nearest first, one AUV per cell's neighbourhood. Cells the
+lanes left open (shadowed flanks, a lost AUV's lanes) are covered there."""
 from __future__ import annotations
 
 import math
@@ -8,7 +11,7 @@ import math
 import numpy as np
 
 from acsla.autopilot import LineOfSight, lane_routes
-from acsla.policies.base import steer
+from acsla.policies.base import steer, towards
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
 from acsla.task import CooperativeSearch, TeamView
@@ -72,7 +75,34 @@ class Lawnmower:
         self.lanes = lane_positions(task.scenario, task.world.seabed, sonar_depth)
         m = task.scenario.mission
         self.guide = LineOfSight(lane_routes(task.scenario, self.lanes), m.lookahead, m.acceptance_radius)
+        self.cell_xy = task.world.sonar.cell_xy
 
     def act(self, view: TeamView) -> np.ndarray:
         dpsi = self.guide.heading_change(view.positions[:, :2], view.headings)
-        return steer(view, view.headings + dpsi, self.scenario)
+        desired = view.headings + dpsi
+        reacquiring = np.flatnonzero((self.guide.laps > 0) & view.active & self.scenario.planners.lawnmower_reacquire)
+        if reacquiring.size:
+            desired[reacquiring] = self._reacquire(view, reacquiring)[reacquiring]
+        return steer(view, desired, self.scenario)
+
+    def _reacquire(self, view: TeamView, auvs: np.ndarray) -> np.ndarray:
+        """Headings over the nearest undecided cell of each AUV's own map (the team map's when
+        its own is decided), each AUV claiming a sensing radius around its goal for itself."""
+        b = self.scenario.belief
+        undecided = (view.P > b.p_minus) & (view.P < b.p_plus)
+        team = view.P[view.active].mean(axis=0)
+        team_open = (team > b.p_minus) & (team < b.p_plus)
+        goals = view.positions[:, :2].copy()
+        claimed = np.zeros(view.P.shape[1], dtype=bool)
+        for i in auvs:  # a loop over AUVs, each claiming cells for the next
+            own = undecided[i] if undecided[i].any() else team_open
+            open_cells = np.flatnonzero(own & ~claimed)
+            if open_cells.size == 0:
+                open_cells = np.flatnonzero(own)
+            if open_cells.size == 0:
+                goals[i] = view.positions[i, :2] + np.column_stack([np.cos(view.headings), np.sin(view.headings)])[i]
+                continue
+            d = np.linalg.norm(self.cell_xy[open_cells] - view.positions[i, :2], axis=1)
+            goals[i] = self.cell_xy[open_cells[d.argmin()]]
+            claimed |= np.linalg.norm(self.cell_xy - goals[i], axis=1) <= self.scenario.team.sensing_radius
+        return towards(view, goals)
