@@ -516,12 +516,18 @@ def _resolve_heightmap(data: dict[str, Any], source: Path | None) -> None:
     data["seabed"] = {**seabed, "heightmap": str(path)}
 
 
-def physics_as_recorded(physics: dict[str, Any]) -> dict[str, Any]:
-    """A recorded physics section in today's terms: one written before the presets existed ran
-    the reference setting, so its missing fields are the reference preset's."""
-    if "preset" in physics:
-        return physics
-    return {**PHYSICS_PRESETS["reference"], "preset": "reference", **physics}
+def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
+    """A recorded scenario in today's terms: one written before a field existed ran what that
+    field's older behaviour was. Before the physics presets: the reference setting; before the
+    lawnmower's re-acquisition phase: lanes flown again."""
+    data = dict(data)
+    physics = data.get("physics")
+    if isinstance(physics, dict) and "preset" not in physics:
+        data["physics"] = {**PHYSICS_PRESETS["reference"], "preset": "reference", **physics}
+    planners = data.get("planners")
+    if isinstance(planners, dict) and "lawnmower_reacquire" not in planners:
+        data["planners"] = {**planners, "lawnmower_reacquire": False}
+    return data
 
 
 def _expand_physics_preset(data: dict[str, Any], overrides: dict[str, Any]) -> None:

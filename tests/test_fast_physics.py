@@ -123,13 +123,17 @@ def test_soak_episode_counts_no_faults_and_replays_from_its_seed():
 
 
 def test_results_recorded_before_the_presets_resume_as_the_reference_setting():
-    """A scenario.json from before the presets has the reference's three physics fields only."""
+    """A scenario.json from before the presets has the reference's three physics fields only, and
+    no lawnmower_reacquire (its lawnmower flew its lanes again)."""
     from acsla.evaluate import recorded_scenario, same_setup
     from acsla.scenario import PHYSICS_PRESETS
 
-    old = recorded_scenario(load_scenario("paper", {"physics.preset": "reference"}).to_dict(), [4], [3])
+    then = {"physics.preset": "reference", "planners.lawnmower_reacquire": False}
+    old = recorded_scenario(load_scenario("paper", then).to_dict(), [4], [3])
     old["physics"] = {k: old["physics"][k] for k in ("timestep", "substeps", "control_every", "water_density", "water_viscosity")}
-    reference = recorded_scenario(load_scenario("paper", {"physics.preset": "reference"}).to_dict(), [4], [3])
-    fast = recorded_scenario(load_scenario("paper").to_dict(), [4], [3])
-    assert same_setup(old, reference) and not same_setup(old, fast)
+    del old["planners"]["lawnmower_reacquire"]
+    reference = recorded_scenario(load_scenario("paper", then).to_dict(), [4], [3])
+    assert same_setup(old, reference)
+    assert not same_setup(old, recorded_scenario(load_scenario("paper").to_dict(), [4], [3]))
+    assert not same_setup(old, recorded_scenario(load_scenario("paper", {"physics.preset": "reference"}).to_dict(), [4], [3]))
     assert PHYSICS_PRESETS["reference"]["timestep"] == old["physics"]["timestep"]
