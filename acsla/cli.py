@@ -138,6 +138,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
+    from acsla import cluster
     from acsla.evaluate import evaluate, report
     from acsla.policies import BASELINES
 
@@ -152,10 +153,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.workers < 1:
         raise ConfigError("--episodes" if args.episodes < 1 else "--workers", "must be >= 1")
     out = Path(args.out)
+    executor = cluster.executor(args.backend, args.address, args.workers)  # None: the local process pool
     start = time.perf_counter()
     seed = scenario.seed if args.seed is None else args.seed
     ran: list[dict] = []
-    rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append)
+    try:
+        rows = evaluate(scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed, out, workers=args.workers, progress=not args.no_progress, on_row=ran.append, executor=executor)
+    finally:
+        if executor is not None:  # also when evaluate() refused the folder before starting
+            executor.shutdown(wait=False, cancel_futures=True)
     wall = time.perf_counter() - start
     print(report(out, rows, scenario, args.policy, args.targets, args.num_auvs, args.episodes, seed))
     resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
@@ -231,6 +237,8 @@ def make_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
     evaluate.add_argument("--out", default="results", help="output folder; a rerun resumes what is there (default: results)")
     evaluate.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    evaluate.add_argument("--backend", choices=["local", "ray"], default="local", help="local: a process pool on this machine (default); ray: Ray workers (docs/cluster.md)")
+    evaluate.add_argument("--address", default=None, metavar="auto|HOST:PORT", help="with --backend ray: the cluster to join (auto: the one this node is in; default: start a local Ray instance of --workers CPUs)")
     evaluate.add_argument("--no-progress", action="store_true")
     evaluate.set_defaults(func=cmd_evaluate)
 

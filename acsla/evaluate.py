@@ -15,7 +15,7 @@ import math
 import os
 import re
 import signal
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -47,7 +47,7 @@ _ENVS: dict[tuple, Any] = {}  # per worker: one environment per configuration
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """End the episodes in flight too: shutdown() alone lets each worker finish its episode first
     (ProcessPoolExecutor's own terminate_workers() arrives with Python 3.14)."""
-    processes = list((pool._processes or {}).values())  # noqa: SLF001 (shutdown forgets them)
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # noqa: SLF001 (shutdown forgets them)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
@@ -157,8 +157,11 @@ def evaluate(
     workers: int = 2,
     progress: bool = True,
     on_row: Callable[[dict], None] | None = None,
+    executor: Executor | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every (policy, targets, team size, episode) not already in `out/episodes.csv`."""
+    """Run every (policy, targets, team size, episode) not already in `out/episodes.csv`, on a
+    local pool of `workers` processes or on `executor` (acsla.cluster's Ray workers), which
+    this call shuts down."""
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
@@ -180,7 +183,8 @@ def evaluate(
     todo = [j for j in jobs if j.key not in done]
     fields = [*KEY, "fusion", *METRICS]
     new_file = not csv_path.exists()
-    with csv_path.open("a", newline="") as f, ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+    pool = executor if executor is not None else ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    with csv_path.open("a", newline="") as f, pool:
         writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         if new_file:
             writer.writeheader()
