@@ -18,10 +18,14 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
+import tempfile
 import threading
 import time
 from collections import deque
+from collections.abc import Iterator
 from concurrent.futures import Executor, Future
+from contextlib import contextmanager
 from typing import Any, Callable
 
 from acsla.config import ConfigError
@@ -89,10 +93,38 @@ def _connect(ray, address: str | None, workers: int) -> None:
     except (OSError, ValueError) as err:  # Ray itself would retry for minutes
         where = address if target == address else f"{address} ({target})"
         raise ConfigError("--address", f"no Ray cluster answers at {where}: {err}; {hint}") from None
-    try:
-        ray.init(address=target, logging_level=logging.ERROR)
-    except (ConnectionError, RuntimeError, ValueError) as err:
-        raise ConfigError("--address", f"cannot join the Ray cluster at {target} ({' '.join(str(err).split())}): {hint}") from None
+    with _stderr_captured() as captured:  # Ray's core logs every failed attempt there itself
+        try:
+            ray.init(address=address, logging_level=logging.ERROR)  # as given: only `auto` lets Ray send this node's token
+            error = None
+        except (ConnectionError, RuntimeError, ValueError) as err:
+            error = " ".join(str(err).split())
+            said = [line.split(": ", 1)[-1] for line in captured() if "error" in line.lower()]
+    if error is not None:
+        cause = f"{error}: {said[-1]}" if said else error
+        auth = "; a cluster with token authentication (Ray's default) also needs RAY_AUTH_MODE=token and its token (~/.ray/auth_token or RAY_AUTH_TOKEN)" if address != "auto" else ""
+        raise ConfigError("--address", f"cannot join the Ray cluster at {address} ({cause}){auth}")
+
+
+@contextmanager
+def _stderr_captured() -> Iterator[Callable[[], list[str]]]:
+    """Send file descriptor 2 (where Ray's C++ core logs) to a temporary file for a while; yields
+    a function that returns the lines it caught."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as f:
+        os.dup2(f.fileno(), 2)
+
+        def lines() -> list[str]:
+            f.seek(0)
+            return f.read().decode(errors="replace").splitlines()
+
+        try:
+            yield lines
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _bootstrap_address(address: str) -> str | None:
@@ -294,3 +326,90 @@ class RayExecutor(Executor):
         if self._owns:
             self._ray.shutdown()
 
+
+
+# --- the figures of docs/cluster.md --------------------------------------------------------------
+def bench(scenario, policies: list[str], targets: list[int], num_auvs: list[int], episodes: int, repeats: int = 2, out=print) -> dict[str, dict[str, float]]:
+    """The same evaluation on the local pool and on Ray workers of a local Ray instance (2 CPUs),
+    1 and 2 workers each, at `episodes` and 2 x `episodes` per cell. A run's wall time counts its
+    workers' start (the pool's fork and imports, the actors' start) and its episodes; the
+    difference of the two sizes gives the cost per episode (start-up cancels) and the rest the
+    start. Best of `repeats`, the runs taking turns. Checks that every run wrote the same rows."""
+    import csv
+    import logging
+    import shutil
+    from pathlib import Path
+
+    from acsla.bench import _interleaved
+    from acsla.evaluate import evaluate
+
+    ray = import_ray()
+    work = Path(tempfile.mkdtemp(prefix="acsla-bench-ray-"))
+    cells = len(policies) * len(targets) * len(num_auvs)
+    rows: dict[str, set] = {}
+
+    def round_of(backend: str, workers: int, size: int) -> Callable[[], float]:
+        def run() -> float:
+            folder = work / f"{backend}{workers}_{size}"
+            shutil.rmtree(folder, ignore_errors=True)
+            begin = time.perf_counter()
+            evaluate(scenario, policies, targets, num_auvs, size, 0, folder, workers=workers, progress=False, executor=executor(backend, None, workers, quiet=True))
+            wall = time.perf_counter() - begin
+            with (folder / "episodes.csv").open() as f:
+                rows[f"{backend}{workers}_{size}"] = {tuple(r.values()) for r in csv.DictReader(f)}
+            return wall
+
+        return run
+
+    begin = time.perf_counter()
+    ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level=logging.ERROR)
+    init = time.perf_counter() - begin
+    configs = [(b, w) for w in (1, 2) for b in ("local", "ray")]
+    try:
+        best = _interleaved({(b, w, n): round_of(b, w, n) for b, w in configs for n in (episodes, 2 * episodes)}, repeats)
+    finally:
+        ray.shutdown()
+        shutil.rmtree(work, ignore_errors=True)
+    same = all(rows[f"{b}{w}_{n}"] == rows[f"local1_{n}"] for b, w in configs for n in (episodes, 2 * episodes))
+    figures = {}
+    for b, w in configs:
+        per = (best[(b, w, 2 * episodes)] - best[(b, w, episodes)]) / (cells * episodes)
+        figures[f"{b} {w}"] = {"per_episode": per, "start": best[(b, w, episodes)] - per * cells * episodes, "wall": best[(b, w, 2 * episodes)]}
+    out(f"{cells} cells ({', '.join(policies)}; targets {targets}; AUVs {num_auvs}; k_max {scenario.episode.k_max}) x {episodes} and {2 * episodes} episodes, best of {repeats}; the same rows from every run: {same}")
+    out(f"ray.init (a local instance of 2 CPUs, once per cluster): {init:.1f} s")
+    out("| backend | workers | wall s, 2 x episodes | start s | s per episode | throughput vs local pool | overhead per episode (ms) |\n|---|---|---|---|---|---|---|")
+    for name, f in figures.items():
+        b, w = name.split()
+        pool = figures[f"local {w}"]["per_episode"]
+        out(f"| {b} | {w} | {f['wall']:.1f} | {f['start']:.1f} | {f['per_episode']:.3f} | {pool / f['per_episode']:.2f} | {1000 * (f['per_episode'] - pool):+.0f} |")
+    return {**figures, "init": {"s": init}, "same": {"rows": float(same)}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    from acsla.scenario import load_scenario
+
+    parser = argparse.ArgumentParser(prog="python -m acsla.cluster", description="bench: the local process pool against local Ray workers, 1 and 2 of each")
+    parser.add_argument("what", choices=["bench"])
+    parser.add_argument("--scenario", default="small")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--policy", nargs="+", default=["greedy", "lawnmower"])
+    parser.add_argument("--targets", nargs="+", type=int, default=[2, 3])
+    parser.add_argument("--num-auvs", nargs="+", type=int, default=[2])
+    parser.add_argument("--episodes", type=int, default=6)
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args(argv)
+    from acsla.config import parse_assignment
+
+    try:
+        scenario = load_scenario(args.scenario, dict(parse_assignment(a) for a in args.overrides))
+        bench(scenario, args.policy, args.targets, args.num_auvs, args.episodes, args.repeats)
+    except ConfigError as err:
+        print(f"acsla: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -128,7 +128,8 @@ def test_ray_run_stopped_midway_resumes_to_the_same_rows(ray_session, reference,
 
 def test_a_killed_driver_on_a_cluster_loses_no_finished_episode(ray_session, reference, tmp_path):
     """`acsla evaluate --backend ray --address HOST:PORT` joins a running cluster (here the
-    session's); `kill` on it mid-run leaves whole rows and frees the workers; a rerun completes."""
+    session's); `kill` on it mid-run leaves whole rows and frees the workers; a rerun (on the
+    local pool) completes the run."""
     address = ray_session.get_runtime_context().gcs_address
     cmd = [sys.executable, "-m", "acsla.cli", "evaluate", *ARGS, "--backend", "ray", "--address", address, "--out", str(tmp_path)]
     cmd[cmd.index(f"episode.k_max={K_MAX}")] = "episode.k_max=60"  # longer episodes: the kill lands mid-run
@@ -147,9 +148,8 @@ def test_a_killed_driver_on_a_cluster_loses_no_finished_episode(ray_session, ref
         time.sleep(0.2)
     assert ray_session.available_resources().get("CPU") == 2  # the dead driver's workers are gone
     done = text.count("\n") - 1
-    again = []
-    long = load_scenario("small", **{"episode.k_max": 60})
-    evaluate(long, POLICIES, TARGETS, [2], EPISODES, 0, tmp_path, progress=False, on_row=again.append, executor=cluster.executor("ray", None, 2))
+    again = []  # the rest on the local pool: the backends' rows are the same, so they mix
+    evaluate(load_scenario("small", **{"episode.k_max": 60}), POLICIES, TARGETS, [2], EPISODES, 0, tmp_path, progress=False, on_row=again.append)
     rows = rows_of(tmp_path)
     assert len(again) == 12 - done and len(rows) == 12 and len({(r["policy"], r["targets"], r["seed"]) for r in rows}) == 12
 
