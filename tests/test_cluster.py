@@ -187,7 +187,7 @@ def test_workers_without_the_package(ray_session, tmp_path, capsys, monkeypatch)
     workers' path, so the stand-ins here are packages of other names.)"""
     monkeypatch.setattr(cluster, "PACKAGE", "acsla_not_installed")
     out = tmp_path / "none"
-    assert main(["evaluate", *ARGS, "--backend", "ray", "--out", str(out)]) == 2
+    assert main(["evaluate", *ARGS, "--backend", "ray", "--workers", "1", "--out", str(out)]) == 2
     _refused(capsys, out, "--address", "cannot import acsla_not_installed", "No module named", "install this checkout on every node")
     for side in ("driver", "workers"):  # one package name, different code on each side
         (tmp_path / side / "acsla_stand_in").mkdir(parents=True)
@@ -195,7 +195,7 @@ def test_workers_without_the_package(ray_session, tmp_path, capsys, monkeypatch)
     monkeypatch.setattr(cluster, "PACKAGE", "acsla_stand_in")
     monkeypatch.syspath_prepend(str(tmp_path / "driver"))
     monkeypatch.setattr(cluster, "RUNTIME_ENV", {"env_vars": {**cluster.RUNTIME_ENV["env_vars"], "PYTHONPATH": str(tmp_path / "workers")}})
-    assert main(["evaluate", *ARGS, "--backend", "ray", "--out", str(out)]) == 2
+    assert main(["evaluate", *ARGS, "--backend", "ray", "--workers", "1", "--out", str(out)]) == 2
     _refused(capsys, out, "--address", "run another acsla_stand_in", str(tmp_path / "workers"), str(tmp_path / "driver"))
     deadline = time.monotonic() + 30  # the refused workers are stopped
     while ray_session.available_resources().get("CPU") != 2 and time.monotonic() < deadline:
