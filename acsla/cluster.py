@@ -329,99 +329,82 @@ class RayExecutor(Executor):
 
 
 # --- the figures of docs/cluster.md --------------------------------------------------------------
-def _tree_cpu() -> float:
-    """CPU seconds (user + system) of this process and every live descendant: the pool's workers,
-    or a local Ray instance's services and workers. Read from /proc (Linux)."""
-    tick = os.sysconf("SC_CLK_TCK")
-    total, stack, seen = 0, [os.getpid()], set()
-    while stack:
-        pid = stack.pop()
-        if pid in seen:
-            continue
-        seen.add(pid)
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            total += int(fields[11]) + int(fields[12])
-            for task in os.listdir(f"/proc/{pid}/task"):
-                with open(f"/proc/{pid}/task/{task}/children") as f:
-                    stack += [int(c) for c in f.read().split()]
-        except (OSError, IndexError, ValueError):  # gone meanwhile
-            continue
-    return total / tick
-
-
 def bench(scenario, policies: list[str], targets: list[int], num_auvs: list[int], episodes: int, repeats: int = 2, out=print) -> dict[str, dict[str, float]]:
     """The same evaluation on the local pool and on Ray workers of a local Ray instance (2 CPUs),
     1 and 2 workers each, at `episodes` and 2 x `episodes` per cell. A run's wall time counts its
     workers' start (the pool's fork and imports, the actors' start) and its episodes; the
-    difference of the two sizes gives the cost per episode (the start cancels) and the rest the
-    start. The CPU time of the whole process tree (driver, workers, Ray's own services) is taken
-    the same way, up to the last row: on a shared machine it is steadier than the wall time.
-    Best of `repeats`, the runs taking turns. Checks that every run wrote the same rows."""
+    difference of the two sizes gives the cost per episode (start-up cancels) and the rest the
+    start. Best of `repeats`, the runs taking turns. Checks that every run wrote the same rows."""
     import csv
     import logging
     import shutil
     from pathlib import Path
 
+    from acsla.bench import _interleaved
     from acsla.evaluate import evaluate
 
     ray = import_ray()
     work = Path(tempfile.mkdtemp(prefix="acsla-bench-ray-"))
     cells = len(policies) * len(targets) * len(num_auvs)
-    rows: dict[tuple, set] = {}
+    rows: dict[str, set] = {}
 
-    def run(backend: str, workers: int, size: int) -> tuple[float, float]:
-        folder = work / f"{backend}{workers}_{size}"
-        shutil.rmtree(folder, ignore_errors=True)
-        cpu_end, seen = [], []
+    def round_of(backend: str, workers: int, size: int) -> Callable[[], float]:
+        def run() -> float:
+            folder = work / f"{backend}{workers}_{size}"
+            shutil.rmtree(folder, ignore_errors=True)
+            begin = time.perf_counter()
+            evaluate(scenario, policies, targets, num_auvs, size, 0, folder, workers=workers, progress=False, executor=executor(backend, None, workers, quiet=True))
+            wall = time.perf_counter() - begin
+            with (folder / "episodes.csv").open() as f:
+                rows[f"{backend}{workers}_{size}"] = {tuple(r.values()) for r in csv.DictReader(f)}
+            return wall
 
-        def last_row(row) -> None:  # the workers are still up: their CPU time is all there
-            seen.append(row)
-            if len(seen) == cells * size:
-                cpu_end.append(_tree_cpu())
-
-        cpu, begin = _tree_cpu(), time.perf_counter()
-        evaluate(scenario, policies, targets, num_auvs, size, 0, folder, workers=workers, progress=False, on_row=last_row, executor=executor(backend, None, workers, quiet=True))
-        wall = time.perf_counter() - begin
-        with (folder / "episodes.csv").open() as f:
-            rows[(backend, workers, size)] = {tuple(r.values()) for r in csv.DictReader(f)}
-        return wall, cpu_end[0] - cpu
+        return run
 
     begin = time.perf_counter()
     ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level=logging.ERROR)
     init = time.perf_counter() - begin
     configs = [(b, w) for w in (1, 2) for b in ("local", "ray")]
-    sizes = (episodes, 2 * episodes)
-    best: dict[tuple, list[float]] = {}
     try:
-        for _ in range(repeats):
-            for b, w in configs:
-                for n in sizes:
-                    wall, cpu = run(b, w, n)
-                    old = best.get((b, w, n), [float("inf"), float("inf")])
-                    best[(b, w, n)] = [min(old[0], wall), min(old[1], cpu)]
+        best = _interleaved({(b, w, n): round_of(b, w, n) for b, w in configs for n in (episodes, 2 * episodes)}, repeats)
+        trip = _round_trips(scenario.to_dict())
     finally:
         ray.shutdown()
         shutil.rmtree(work, ignore_errors=True)
-    same = all(rows[(b, w, n)] == rows[("local", 1, n)] for b, w in configs for n in sizes)
+    same = all(rows[f"{b}{w}_{n}"] == rows[f"local1_{n}"] for b, w in configs for n in (episodes, 2 * episodes))
     figures = {}
     for b, w in configs:
-        small, large = best[(b, w, sizes[0])], best[(b, w, sizes[1])]
-        per, cpu = ((large[i] - small[i]) / (cells * episodes) for i in (0, 1))
-        figures[f"{b} {w}"] = {"wall": large[0], "start": small[0] - per * cells * episodes, "per_episode": per, "cpu_per_episode": cpu, "cpu_start": small[1] - cpu * cells * episodes}
-    out(f"{cells} cells ({', '.join(policies)}; targets {targets}; AUVs {num_auvs}; k_max {scenario.episode.k_max}) x {sizes[0]} and {sizes[1]} episodes, best of {repeats}; the same rows from every run: {same}")
+        per = (best[(b, w, 2 * episodes)] - best[(b, w, episodes)]) / (cells * episodes)
+        figures[f"{b} {w}"] = {"per_episode": per, "start": best[(b, w, episodes)] - per * cells * episodes, "wall": best[(b, w, 2 * episodes)]}
+    out(f"{cells} cells ({', '.join(policies)}; targets {targets}; AUVs {num_auvs}; k_max {scenario.episode.k_max}) x {episodes} and {2 * episodes} episodes, best of {repeats}; the same rows from every run: {same}")
+    out(f"round trip of an empty call carrying a job's scenario (median of 200, one worker): local pool {1000 * trip['local']:.1f} ms, Ray {1000 * trip['ray']:.1f} ms")
     out(f"ray.init (a local instance of 2 CPUs, once per cluster): {init:.1f} s; load average now {', '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
-    out("| backend | workers | wall s, larger run | start s | s per episode | throughput vs pool | overhead per episode, wall ms | CPU s per episode | CPU overhead per episode, ms | CPU s to start |")
-    out("|---|---|---|---|---|---|---|---|---|---|")
+    out("| backend | workers | wall s, 2 x episodes | start s | s per episode | throughput vs local pool | overhead per episode (ms) |\n|---|---|---|---|---|---|---|")
     for name, f in figures.items():
         b, w = name.split()
-        pool = figures[f"local {w}"]
-        out(
-            f"| {b} | {w} | {f['wall']:.1f} | {f['start']:.1f} | {f['per_episode']:.3f} | {pool['per_episode'] / f['per_episode']:.2f} | {1000 * (f['per_episode'] - pool['per_episode']):+.0f} | "
-            f"{f['cpu_per_episode']:.3f} | {1000 * (f['cpu_per_episode'] - pool['cpu_per_episode']):+.0f} | {f['cpu_start']:.1f} |"
-        )
+        pool = figures[f"local {w}"]["per_episode"]
+        out(f"| {b} | {w} | {f['wall']:.1f} | {f['start']:.1f} | {f['per_episode']:.3f} | {pool / f['per_episode']:.2f} | {1000 * (f['per_episode'] - pool):+.0f} |")
     return {**figures, "init": {"s": init}, "same": {"rows": float(same)}}
+
+
+def _round_trips(payload: dict, calls: int = 200) -> dict[str, float]:
+    """Median seconds from submit() to result() of `len(payload)` on one worker of each backend:
+    the cost of handing an episode over and taking its result back, without the episode."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from acsla.evaluate import _worker_init
+
+    def median(ex) -> float:
+        ex.submit(len, payload).result()  # warm
+        times = []
+        for _ in range(calls):
+            begin = time.perf_counter()
+            ex.submit(len, payload).result()
+            times.append(time.perf_counter() - begin)
+        ex.shutdown()
+        return sorted(times)[calls // 2]
+
+    return {"local": median(ProcessPoolExecutor(1, initializer=_worker_init)), "ray": median(executor("ray", None, 1, quiet=True))}
 
 
 def main(argv: list[str] | None = None) -> int:
