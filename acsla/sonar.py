@@ -4,9 +4,12 @@ For every cell whose centre lies within R_s (horizontally) of an AUV's sonar and
 downward cone, one ray goes from the sonar site to the cell's seabed point. Both the radius and
 the cone are measured from the sonar site (0.45 m ahead of the hull centre, under the bow), and
 the cone's axis is straight down: the righting moment keeps the hull level to well under a
-degree, so the site's own axis and the vertical coincide. MuJoCo's ray query against the seabed
-mesh, the rocks, the targets and the other hulls gives the range; a ray stopped short by anything
-but the cell's own seabed point or its own target is occluded. Detection (p_d) and false-alarm
+degree, so the site's own axis and the vertical coincide. The range is the ray's first hit on the
+seabed, the rocks, the targets and the other hulls: the seabed's triangulation is traced in numpy
+(acsla/seabed_rays.py), and MuJoCo's ray query runs only for the rays that pass within the bounding
+sphere of another geom the sonar sees (cast_mujoco, the reference, queries MuJoCo for everything,
+the ray-only seabed mesh included). A ray stopped short by anything but the cell's own seabed point
+or its own target is occluded. Detection (p_d) and false-alarm
 (p_f) probabilities follow formula 1-5 of the paper as a function of that range; each observed
 cell's outcome O is drawn from the caller's numpy Generator.
 """
@@ -21,9 +24,11 @@ from acsla.grid import cell_centres
 from acsla.scenario import Scenario
 from acsla.scenario import Sonar as SonarConfig
 from acsla.seabed import SeabedMap
+from acsla.seabed_rays import SeabedTracer
 from acsla.world import SONAR_GEOM_GROUPS, WorldPhysics
 
 AIM_NUDGE = 1e-3  # m, see Sonar.__init__
+OCCLUDER_MARGIN = 1e-3  # m on the bounding radii: the sphere test only picks the rays MuJoCo checks
 
 
 def detection_probabilities(ranges: np.ndarray, cfg: SonarConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +91,8 @@ class Sonar:
         self.target_cells = np.zeros(0, dtype=int)
         self.truth = np.zeros(self.num_cells, dtype=bool)
         self._geom_cell = np.full(physics.model.ngeom, -1)  # target geom -> its cell
+        self.tracer = SeabedTracer(seabed)
+        self.occluders = Occluders(physics)
 
     def set_targets(self, cells: np.ndarray) -> None:
         """Ground truth for the outcome draws: which cells hold a target (and whose geom it is)."""
@@ -114,22 +121,43 @@ class Sonar:
         return auv, iy[auv, row] * nx + ix[auv, column]
 
     def cast(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach."""
+        """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach.
+
+        The same answer as cast_mujoco at a fraction of its cost: the seabed's first hit comes
+        from the numpy tracer, and only rays that pass near another geom go to MuJoCo (which then
+        sees everything but the seabed mesh); the nearer hit wins."""
+        ends = self.cell_points[cell]
+        starts = origins[auv]
+        delta = ends - starts
+        expected = np.linalg.norm(delta, axis=-1)
+        dist = self.tracer.first_hit(starts, ends)
+        geom = np.full(auv.size, self.physics.seabed_mesh_geom, dtype=np.int32)
+        near = self.occluders.near(origins, auv, delta / expected[:, None], dist)
+        if near.size:
+            near_dist, near_geom = self._multi_ray(origins, auv[near], delta[near] / expected[near, None], self.occluders.groups)
+            closer = (near_geom >= 0) & (near_dist < dist[near])
+            dist[near[closer]], geom[near[closer]] = near_dist[closer], near_geom[closer]
+        return dist, geom, expected
+
+    def cast_mujoco(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """cast through MuJoCo alone (seabed mesh included): the reference the tracer must match."""
         delta = self.cell_points[cell] - origins[auv]
         expected = np.linalg.norm(delta, axis=-1)
-        unit = delta / expected[:, None]
+        dist, geom = self._multi_ray(origins, auv, delta / expected[:, None], SONAR_GEOM_GROUPS)
+        return dist, geom, expected
+
+    def _multi_ray(self, origins: np.ndarray, auv: np.ndarray, unit: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's first hits of rays sorted by AUV, one batched call per AUV (rays share an
+        origin); each AUV's own hull is not seen."""
         dist = np.empty(auv.size)
         geom = np.empty(auv.size, dtype=np.int32)
         m, d = self.physics.model.ptr, self.physics.data.ptr
         bounds = np.searchsorted(auv, np.arange(self.physics.num_auvs + 1))
-        for i in range(self.physics.num_auvs):  # one batched ray call per AUV (rays share an origin)
+        for i in np.flatnonzero(np.diff(bounds)):
             lo, hi = bounds[i], bounds[i + 1]
-            if hi == lo:
-                continue
             vec = np.ascontiguousarray(unit[lo:hi]).ravel()
-            out_d, out_g = dist[lo:hi], geom[lo:hi]
-            mujoco.mj_multiRay(m, d, origins[i], vec, SONAR_GEOM_GROUPS, 1, int(self.physics.hull_body[i]), out_g, out_d, None, hi - lo, self.cutoff)
-        return dist, geom, expected
+            mujoco.mj_multiRay(m, d, origins[i], vec, groups, 1, int(self.physics.hull_body[i]), geom[lo:hi], dist[lo:hi], None, hi - lo, self.cutoff)
+        return dist, geom
 
     def scan(self, rng: np.random.Generator, active: np.ndarray | None = None) -> SonarScan:
         """Observations of every (active) AUV; a failed sonar reports nothing."""
@@ -148,3 +176,39 @@ class Sonar:
         p_d, p_f = detection_probabilities(rng_d, self.cfg)
         outcome = rng.random(rng_d.size) < np.where(self.truth[cell], p_d, p_f)
         return SonarScan(auv, cell, rng_d, p_d, p_f, outcome, occluded)
+
+
+class Occluders:
+    """Bounding spheres of the geoms a sonar ray can meet besides the seabed: one per body (an
+    AUV's hull and fins, a target) and one per geom of the world body (the rocks)."""
+
+    def __init__(self, physics: WorldPhysics):
+        m = physics.model
+        self.physics = physics
+        self.groups = SONAR_GEOM_GROUPS.copy()
+        self.groups[m.geom_group[physics.seabed_mesh_geom]] = 0  # the tracer stands in for the mesh
+        group = m.geom_group
+        seen = np.flatnonzero((group < len(self.groups)) & (self.groups[np.minimum(group, len(self.groups) - 1)] > 0))
+        body = m.geom_bodyid[seen]
+        self.world_geoms = seen[body == 0]
+        self.bodies = np.unique(body[body != 0])
+        reach = np.linalg.norm(m.geom_pos[seen], axis=1) + m.geom_rbound[seen]  # from the body's origin
+        body_radius = np.array([reach[body == b].max() for b in self.bodies])
+        self.radius = np.concatenate([body_radius, m.geom_rbound[self.world_geoms]]) + OCCLUDER_MARGIN
+        self.body = np.concatenate([self.bodies, np.zeros(len(self.world_geoms), dtype=int)])
+
+    def centres(self) -> np.ndarray:
+        d = self.physics.data
+        return np.concatenate([d.xpos[self.bodies], d.geom_xpos[self.world_geoms]])
+
+    def near(self, origins: np.ndarray, auv: np.ndarray, unit: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """Indices of the rays (from origins[auv] along unit, this long) that pass within a sphere
+        of another body than their own AUV's hull."""
+        c = self.centres()
+        offset = c[None, :, :] - origins[:, None, :]  # (N, S, 3), per AUV
+        gap2 = np.einsum("nsk,nsk->ns", offset, offset)
+        gap2[self.body[None, :] == self.physics.hull_body[:, None]] = np.inf  # its own hull: excluded, as MuJoCo does
+        along = unit @ c.T - np.einsum("mk,mk->m", unit, origins[auv])[:, None]  # (M, S) projection on the ray
+        t = np.minimum(np.maximum(along, 0.0), length[:, None])
+        miss2 = gap2[auv] - 2.0 * t * along + t * t  # squared distance of the nearest point of the segment
+        return np.flatnonzero((miss2 <= self.radius * self.radius).any(axis=1))
