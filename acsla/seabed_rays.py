@@ -17,25 +17,28 @@ a scan's cost, and the mesh holds the same triangulation (its float32 vertices t
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from acsla.seabed import SeabedMap
 
 START_MARGIN = 0.999  # a bound's s_start is pulled back so that h(s_start) > 0 strictly
-CERTAIN = 1e-9  # m: a segment whose proven clearance rate exceeds this hits only at its end
+CERTAIN = 1e-9  # m per unit s: a segment whose proven clearance rate exceeds this hits only at its end
 
 
 class SeabedTracer:
-    """First intersections of many segments with one seabed, vectorised over the segments."""
+    """First intersections of many segments with one seabed, vectorised over the segments.
+
+    Numpy calls, not elements, dominate at a sonar scan's few hundred segments: the code keeps
+    their count low (one bound pass, one ragged trace of all remaining segments)."""
 
     def __init__(self, seabed: SeabedMap):
-        self.seabed = seabed
         self.ny, self.nx = seabed.shape
-        self.spacing = np.array(seabed.spacing)
+        self._per_grid = 1.0 / np.array(seabed.spacing)
+        self._top = np.array([self.nx - 1, self.ny - 1], dtype=float)
         self._depth = np.ascontiguousarray(seabed.depths, dtype=float).ravel()  # row-major, positive down
-        self._tables = _range_max_tables(_square_bounds(seabed))
+        tables = _range_max_tables(_square_bounds(seabed.depths))  # (levels, q, rows, cols)
+        self._table_shape = tables.shape
+        self._tables = np.ascontiguousarray(np.moveaxis(tables, 1, -1)).reshape(-1, tables.shape[1])  # q values per box
 
     def first_hit(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """(M,) distance from each origin to the segment's first point on the seabed.
@@ -44,145 +47,117 @@ class SeabedTracer:
         segment hits. The part of a segment outside the grid's extent meets no seabed."""
         o = np.asarray(origins, dtype=float)
         delta = np.asarray(ends, dtype=float) - o
-        length = np.linalg.norm(delta, axis=1)
+        length = np.sqrt(np.einsum("mk,mk->m", delta, delta))
+        g0, dg = o[:, :2] * self._per_grid, delta[:, :2] * self._per_grid
+        s0 = self._entry(g0, dg)
+        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5)
+        # Above the box's shallowest point h > 0: only the rest of the segment, in its own smaller
+        # box, can hit (its slopes bound tighter).
+        s0 = np.maximum(s0, np.minimum(START_MARGIN * (o[:, 2] - bounds[:, 4]) / -delta[:, 2], 1.0))
+        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)
+        # The depth's rate along the segment (per unit s) lies in [q_min, q_max] over its box.
+        up, down = bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg
+        q_max = np.maximum(up, down).sum(axis=1)
+        drop = -delta[:, 2]
+        # From the end (h = 0): h(s) >= (1 - s)(drop - q_max), so h > 0 before it if drop > q_max.
+        todo = np.flatnonzero(drop - q_max <= CERTAIN)
+        if not todo.size:
+            return length
         s = np.ones(len(o))
-        rays = self._rays(o, delta)
-        todo, s_start = self._bounds(rays)
-        if todo.size:
-            s[todo] = self._trace(rays.subset(todo), s_start)
+        q_min = np.minimum(up[todo], down[todo]).sum(axis=1)
+        s[todo] = self._trace(o[todo], delta[todo], g0[todo], dg[todo], s0[todo], q_min, bounds[todo, 4])
         return s * length
 
-    def _rays(self, o: np.ndarray, delta: np.ndarray) -> Rays:
-        g0, dg = o[:, :2] / self.spacing, delta[:, :2] / self.spacing
-        top = np.array([self.nx - 1, self.ny - 1], dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):  # the ends lie inside the extent
-            enter = np.where(g0 < 0, -g0 / dg, np.where(g0 > top, (top - g0) / dg, 0.0))
-        s0 = np.clip(enter.max(axis=1), 0.0, 1.0)
-        g = g0 + s0[:, None] * dg
-        h0 = o[:, 2] + s0 * delta[:, 2] + self._depth_at(g[:, 0], g[:, 1])
-        length_h = np.hypot(delta[:, 0], delta[:, 1])
-        unit_h = np.divide(delta[:, :2], length_h[:, None], out=np.zeros_like(dg), where=length_h[:, None] > 0)
-        return Rays(o, delta, g0, dg, s0, h0, length_h, unit_h, -delta[:, 2])
+    def _entry(self, g0: np.ndarray, dg: np.ndarray) -> np.ndarray:
+        """Segment parameter where each segment enters the grid's extent (the ends lie inside)."""
+        s0 = np.zeros(len(g0))
+        outside = ((g0 < 0) | (g0 > self._top)).any(axis=1)
+        if outside.any():  # enter where the last coordinate comes in
+            g, d = g0[outside], dg[outside]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                enter = np.where(g < 0, -g / d, np.where(g > self._top, (self._top - g) / d, 0.0))
+            s0[outside] = np.minimum(np.maximum(enter.max(axis=1), 0.0), 1.0)
+        return s0
 
-    def _bounds(self, r: Rays) -> tuple[np.ndarray, np.ndarray]:
-        """The segments whose end is not proven to be their first hit, and for each the s before
-        which h is proven positive.
+    def _range_max(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(M, q) maxima over the boxes of grid squares spanned by points a and b (grid
+        coordinates): the max over 4 squares of side 2^l that cover the box."""
+        _, _, rows, cols = self._table_shape
+        top = self._top - 1
+        ends = np.minimum(np.maximum(np.floor(np.stack([a, b])), 0.0), top).astype(np.intp)  # (2, M, 2) squares
+        lo, hi = np.minimum(ends[0], ends[1]), np.maximum(ends[0], ends[1])
+        span = hi - lo
+        level = np.frexp(np.maximum(span[:, 0], span[:, 1]))[1]  # ceil(log2(squares spanned))
+        far = np.maximum(hi - np.left_shift(1, level)[:, None] + 1, 0)
+        row = (level * rows)[:, None] + np.column_stack([lo[:, 1], far[:, 1]])  # (M, 2)
+        box = (row * cols)[:, :, None] + np.column_stack([lo[:, 0], far[:, 0]])[:, None, :]  # (M, 2, 2)
+        v = np.take(self._tables, box.reshape(-1), axis=0).reshape(len(a), 4, -1)
+        return np.maximum(np.maximum(v[:, 0], v[:, 1]), np.maximum(v[:, 2], v[:, 3]))
 
-        Over the grid squares a segment crosses, the depth's slope along its horizontal direction
-        lies in [q_min, q_max]. From the end (h = 0): h(s) >= (1 - s)(drop - L_h q_max), positive if
-        drop > L_h q_max. From the start: h(s) >= h0 - (s - s0)(drop - L_h q_min), and above the
-        shallowest point of those squares h(s) >= z0 + d_min - s drop."""
-        lo, hi = self._footprint(r)
-        bounds = _range_max(self._tables, lo, hi)  # (5, M): max dD/dx, -min dD/dx, max dD/dy, -min dD/dy, -min depth
-        ux, uy = r.unit_h[:, 0], r.unit_h[:, 1]
-        q_max = np.maximum(ux * bounds[0], -ux * bounds[1]) + np.maximum(uy * bounds[2], -uy * bounds[3])
-        q_min = np.minimum(ux * bounds[0], -ux * bounds[1]) + np.minimum(uy * bounds[2], -uy * bounds[3])
-        above = r.h0 > 0
-        todo = ~(above & (r.drop - r.length_h * q_max > CERTAIN))
-        fall = r.drop - r.length_h * q_min  # the fastest h can fall per unit s
-        with np.errstate(divide="ignore", invalid="ignore"):
-            by_slope = np.where(fall > 0, r.s0 + r.h0 / fall, 1.0)
-            by_height = (r.o[:, 2] - bounds[4]) / r.drop
-        s_start = np.where(above, np.maximum(r.s0, START_MARGIN * np.maximum(by_slope, by_height)), r.s0)
-        rows = np.flatnonzero(todo)
-        return rows, np.minimum(s_start[rows], 1.0)
-
-    def _footprint(self, r: Rays) -> tuple[np.ndarray, np.ndarray]:
-        """(M, 2) first and last grid square (column, row) of each segment's bounding box."""
-        top = np.array([self.nx - 2, self.ny - 2])
-        a = np.clip(np.floor(r.g0 + r.s0[:, None] * r.dg), 0, top).astype(np.intp)
-        b = np.clip(np.floor(r.g0 + r.dg), 0, top).astype(np.intp)
-        return np.minimum(a, b), np.maximum(a, b)
-
-    def _trace(self, r: Rays, s_start: np.ndarray) -> np.ndarray:
-        """s of the first root of h on [s_start, 1] for each segment (h(s_start) != 0 unless the
-        start is on the surface): the breakpoints of all segments as one ragged array."""
-        m = len(s_start)
-        c0 = np.column_stack([r.g0[:, 0], r.g0[:, 1], r.g0[:, 0] - r.g0[:, 1]])  # x, y, diagonal coordinates
-        dc = np.column_stack([r.dg[:, 0], r.dg[:, 1], r.dg[:, 0] - r.dg[:, 1]])
+    def _trace(self, o, delta, g0, dg, s0, q_min, neg_shallowest) -> np.ndarray:
+        """s of the first root of h on [s0, 1] for each segment: the breakpoints of all segments
+        as one ragged array (the start, the crossings of each family, the end)."""
+        m = len(o)
+        z0, dz = o[:, 2], delta[:, 2]
+        g_start = g0 + s0[:, None] * dg
+        h0 = z0 + s0 * dz + self._depth_at(g_start[:, 0], g_start[:, 1])
+        # Before s_start, h > 0 is proven: from the start h(s) >= h0 - (s - s0)(drop - q_min), and
+        # above the box's shallowest point h(s) >= z0 + d_min - s drop.
+        fall = -dz - q_min
+        by_slope = np.divide(h0, fall, out=np.ones_like(fall), where=fall > 0)
+        by_height = (z0 - neg_shallowest) / -dz - s0
+        s_start = np.where(h0 > 0, s0 + START_MARGIN * np.minimum(np.maximum(np.maximum(by_slope, by_height), 0.0), 1.0 - s0), s0)
+        c0 = np.column_stack([g0, g0[:, 0] - g0[:, 1]])  # x, y and diagonal coordinates
+        dc = np.column_stack([dg, dg[:, 0] - dg[:, 1]])
         a, b = c0 + s_start[:, None] * dc, c0 + dc
         first = np.floor(np.minimum(a, b)) + 1.0
         count = np.maximum(np.ceil(np.maximum(a, b)) - first, 0.0).astype(np.intp)  # lines strictly between
         inv = np.divide(1.0, dc, out=np.zeros_like(dc), where=count > 0)
-        before = np.cumsum(count, axis=1) - count  # (m, 3) crossings of the earlier families
-        per_ray = count.sum(axis=1) + 2  # the start, the crossings, the end
+        before = np.cumsum(count, axis=1) - count  # crossings of the earlier families
+        per_ray = before[:, 2] + count[:, 2] + 2
         head = np.cumsum(per_ray) - per_ray
         ray = np.repeat(np.arange(m), per_ray)
-        c = np.arange(per_ray.sum()) - head[ray] - 1  # -1 at the start
-        family = (c >= before[ray, 1]).astype(np.intp) + (c >= before[ray, 2])
+        c = np.arange(head[-1] + per_ray[-1]) - head[ray] - 1  # -1 at the start
+        family = (c >= before[:, 1][ray]).astype(np.intp) + (c >= before[:, 2][ray])
         at = ray * 3 + family
-        s = (first.ravel()[at] + (c - before.ravel()[at]) - c0.ravel()[at]) * inv.ravel()[at]
+        offset = ((first - before - c0) * inv).ravel()
+        s = offset[at] + c * inv.ravel()[at]
         tail = head + per_ray - 1
         s[head], s[tail] = s_start, 1.0
-        z0, dz = r.o[:, 2].copy(), r.delta[:, 2].copy()
-        gx0, gy0, dgx, dgy = (np.ascontiguousarray(v) for v in (r.g0[:, 0], r.g0[:, 1], r.dg[:, 0], r.dg[:, 1]))
-        h = z0[ray] + s * dz[ray] + self._depth_at(gx0[ray] + s * dgx[ray], gy0[ray] + s * dgy[ray])
+        h = z0[ray] + s * dz[ray] + self._depth_at(g0[:, 0][ray] + s * dg[:, 0][ray], g0[:, 1][ray] + s * dg[:, 1][ray])
         h[tail] = 0.0  # the end lies on the surface by construction
+        h[head] = np.where(s_start > s0, np.abs(h[head]), h[head])  # proven positive there (rounding aside)
         below = h[head] < 0
         if below.any():  # a start under the surface: its first hit is where h turns positive
             h *= np.where(below, -1.0, 1.0)[ray]
-        s_next = np.minimum.reduceat(np.where(h <= 0, s, np.inf), head)
-        s_prev = np.maximum.reduceat(np.where(s < s_next[ray], s, -np.inf), head)
-        s_prev = np.where(np.isfinite(s_prev), s_prev, s_next)
-        return self._root(r, s_prev, s_next)
+        after = np.where(h <= 0, s, np.inf)
+        s_next = np.minimum.reduceat(after, head)
+        h_next = np.minimum.reduceat(np.where(after == s_next[ray], h, np.inf), head)
+        earlier = np.where(s < s_next[ray], s, -np.inf)
+        s_prev = np.maximum.reduceat(earlier, head)
+        h_prev = np.maximum.reduceat(np.where(earlier == s_prev[ray], h, -np.inf), head)
+        drop = h_prev - h_next  # > 0 but where the start is itself on the surface
+        frac = np.divide(h_prev, drop, out=np.zeros_like(drop), where=drop > 0)
+        return np.where(drop > 0, s_prev + frac * (s_next - s_prev), s_next)
 
-    def _root(self, r: Rays, s_prev: np.ndarray, s_next: np.ndarray) -> np.ndarray:
-        """Root of h between s_prev and s_next, where the surface is one triangle's plane."""
-        s_mid = 0.5 * (s_prev + s_next)
-        gx, gy = r.g0[:, 0] + s_mid * r.dg[:, 0], r.g0[:, 1] + s_mid * r.dg[:, 1]
-        depth, p_side, q_side, lower = self._triangle(gx, gy)
-        dp = np.where(lower, r.dg[:, 0], r.dg[:, 1])
-        dq = np.where(lower, r.dg[:, 1], r.dg[:, 0])
-        h_mid = r.o[:, 2] + s_mid * r.delta[:, 2] + depth
-        slope = r.delta[:, 2] + p_side * dp + q_side * dq
-        step = np.divide(h_mid, slope, out=np.zeros_like(h_mid), where=slope != 0)
-        root = np.minimum(np.maximum(s_mid - step, s_prev), s_next)
-        return np.where(slope != 0, root, s_next)
-
-    def _triangle(self, gx: np.ndarray, gy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Depth at grid coordinates, the containing triangle's depth steps along its two sides
-        (per unit of max(fx, fy) and of min(fx, fy)), and whether it is the lower triangle."""
+    def _depth_at(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        """Depth of the triangulated surface at grid coordinates (clamped to the grid)."""
         i = np.minimum(np.maximum(np.floor(gx), 0.0), self.nx - 2)  # (np.clip costs more on small arrays)
         j = np.minimum(np.maximum(np.floor(gy), 0.0), self.ny - 2)
         fx, fy = gx - i, gy - j
-        lower = fx >= fy
         flat = (j * self.nx + i).astype(np.intp)
         d = self._depth
         z00, z11 = d[flat], d[flat + self.nx + 1]
-        z_side = d[flat + np.where(lower, 1, self.nx)]  # z10 on the lower triangle, z01 on the upper
-        p_side, q_side = z_side - z00, z11 - z_side
-        return z00 + np.maximum(fx, fy) * p_side + np.minimum(fx, fy) * q_side, p_side, q_side, lower
-
-    def _depth_at(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-        return self._triangle(gx, gy)[0]
+        z_side = d[flat + np.where(fx >= fy, 1, self.nx)]  # z10 on the lower triangle, z01 on the upper
+        return z00 + np.maximum(fx, fy) * (z_side - z00) + np.minimum(fx, fy) * (z11 - z_side)
 
 
-@dataclass
-class Rays:
-    """Segments from o to o + delta, in world and grid coordinates, with what the bounds need."""
-
-    o: np.ndarray  # (M, 3) origins
-    delta: np.ndarray  # (M, 3) origin to end
-    g0: np.ndarray  # (M, 2) origin in grid coordinates (x / dx, y / dy)
-    dg: np.ndarray  # (M, 2) origin to end in grid coordinates
-    s0: np.ndarray  # (M,) where the segment enters the grid's extent (0 if it starts inside)
-    h0: np.ndarray  # (M,) height over the surface there
-    length_h: np.ndarray  # (M,) horizontal length
-    unit_h: np.ndarray  # (M, 2) horizontal direction
-    drop: np.ndarray  # (M,) origin z minus end z
-
-    def subset(self, rows: np.ndarray) -> Rays:
-        return Rays(**{name: value[rows] for name, value in vars(self).items()})
-
-
-def _square_bounds(seabed: SeabedMap) -> np.ndarray:
-    """(5, ny-1, nx-1) per grid square: max and -min of dD/dx, max and -min of dD/dy over its two
-    triangles (D the depth, per m), and minus its shallowest depth: all as maxima."""
-    d = seabed.depths
-    dx, dy = seabed.spacing
-    z00, z10, z01, z11 = d[:-1, :-1], d[:-1, 1:], d[1:, :-1], d[1:, 1:]
-    gx_lower, gy_lower = (z10 - z00) / dx, (z11 - z10) / dy
-    gx_upper, gy_upper = (z11 - z01) / dx, (z01 - z00) / dy
+def _square_bounds(depths: np.ndarray) -> np.ndarray:
+    """(5, ny-1, nx-1) per grid square: max and -min of the depth's step per grid step in x, the
+    same in y, over its two triangles, and minus its shallowest depth: all as maxima."""
+    z00, z10, z01, z11 = depths[:-1, :-1], depths[:-1, 1:], depths[1:, :-1], depths[1:, 1:]
+    gx_lower, gy_lower = z10 - z00, z11 - z10
+    gx_upper, gy_upper = z11 - z01, z01 - z00
     shallowest = np.minimum(np.minimum(z00, z10), np.minimum(z01, z11))
     return np.stack([
         np.maximum(gx_lower, gx_upper), -np.minimum(gx_lower, gx_upper),
@@ -206,14 +181,3 @@ def _range_max_tables(values: np.ndarray) -> np.ndarray:
         tables.append(nxt)
         size *= 2
     return np.stack(tables)
-
-
-def _range_max(tables: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(q, M) maxima over the boxes of cells [lo, hi] (inclusive (col, row) corners)."""
-    span = (hi - lo + 1).max(axis=1)
-    level = np.ceil(np.log2(span)).astype(np.intp)
-    size = 1 << level
-    far = np.maximum(hi - size[:, None] + 1, 0)
-    (x0, y0), (x1, y1) = lo.T, far.T
-    out = np.maximum(tables[level, :, y0, x0], tables[level, :, y0, x1])
-    return np.maximum(out, np.maximum(tables[level, :, y1, x0], tables[level, :, y1, x1])).T

@@ -234,3 +234,87 @@ def test_non_square_region_with_eight_auvs(tmp_path, cells):
     points = w.sonar.cell_points[scan.cell]
     plain = ~np.isin(scan.cell, w.target_cells)
     assert np.abs(np.linalg.norm(points - w.physics.sonar_origins()[scan.auv], axis=1) - scan.range)[plain].max() < 0.01
+
+
+# --- the numpy seabed tracer against MuJoCo's ray-only mesh (Sonar.cast vs Sonar.cast_mujoco) ---
+TRACER_LAYOUTS = {
+    "paper": ("paper", {}, ()),
+    "rocky": ("rocky", {}, ()),
+    # hulls close below each other's lines of sight (lowered at set-up)
+    "hulls below": ("paper", {"positions": [[10.0, 12.5], [12.0, 12.5], [10.5, 14.5], [12.5, 10.5]]}, ((1, 2.5), (2, 1.5), (3, 0.8))),
+    # AUVs beside the rocks, whose rays graze them
+    "rocks grazed": ("rocky", {"positions": [[10.0, 9.0], [14.0, 9.5], [18.0, 14.0], [7.0, 16.0]]}, ()),
+    # the canyon's steep walls without rocks, eight AUVs
+    "canyon": ("rocky", {"obstacles": [], "num_auvs": 8, "team.start.centre": [12.5, 12.5]}, ()),
+}
+
+
+def tracer_world(name: str) -> World:
+    scenario, overrides, lowered = TRACER_LAYOUTS[name]
+    overrides = dict(overrides)
+    if "positions" in overrides:
+        positions = overrides.pop("positions")
+        overrides = {"num_auvs": len(positions), "team.start.positions": positions, "team.start.heading_deg": 0.0, "team.start.within_communication": False, **overrides}
+    w = World(load_scenario(scenario, overrides), seed=1)
+    for i, dz in lowered:  # set-up, not a mission move
+        w.physics.data.qpos[w.physics.qpos_adr[i] + 2] -= dz
+    w.physics.forward()
+    return w
+
+
+def incidence_sine(w: World, hit: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    """|sin| of the angle between each ray and the seabed at its hit point."""
+    eps = 1e-4
+    x, y = hit[:, 0], hit[:, 1]
+    gx = (w.seabed.floor_z(x + eps, y) - w.seabed.floor_z(x - eps, y)) / (2 * eps)
+    gy = (w.seabed.floor_z(x, y + eps) - w.seabed.floor_z(x, y - eps)) / (2 * eps)
+    normal = np.column_stack([-gx, -gy, np.ones_like(gx)])
+    return np.abs(np.einsum("mk,mk->m", unit, normal)) / np.linalg.norm(normal, axis=1)
+
+
+@pytest.mark.parametrize("name", list(TRACER_LAYOUTS))
+def test_traced_cast_equals_mujoco_mesh_cast(name):
+    """The same first hit geom for every ray and the same distance: exactly for hulls, rocks and
+    targets (MuJoCo computes both), and on the seabed within the mesh's float32 vertices (1e-6 m
+    across the surface; along a grazing ray that is 1e-6 / sin(incidence)). Where MuJoCo's ray
+    slips between mesh triangles the tracer hits the cell's seabed point. And scan() gives the
+    same observations from the same draws."""
+    w = tracer_world(name)
+    p, sonar = w.physics, w.sonar
+    rng = np.random.default_rng(0)
+    counts = {"rays": 0, "other geoms": 0, "slips": 0, "steps": 0}
+    for k in range(12):
+        if k % 3:
+            w.advance(rng.uniform(-0.5, 0.5, w.num_auvs))
+        origins = p.sonar_origins()
+        auv, cell = sonar.candidates(origins)
+        dist, geom, expected = sonar.cast(origins, auv, cell)
+        ref_dist, ref_geom, ref_expected = sonar.cast_mujoco(origins, auv, cell)
+        np.testing.assert_array_equal(expected, ref_expected)
+        slip = ref_geom < 0
+        assert (geom[slip] == p.seabed_mesh_geom).all() and (np.abs(dist - expected)[slip] <= sonar.cfg.occlusion_tolerance).all()
+        np.testing.assert_array_equal(geom[~slip], ref_geom[~slip])
+        other = ~slip & (geom != p.seabed_mesh_geom)
+        np.testing.assert_array_equal(dist[other], ref_dist[other])
+        seabed = ~slip & ~other
+        unit = (sonar.cell_points[cell] - origins[auv]) / expected[:, None]
+        sine = incidence_sine(w, origins[auv] + unit * dist[:, None], unit)[seabed]
+        gap = np.abs(dist - ref_dist)[seabed]
+        assert (gap * sine).max() < 2e-6
+        assert gap[sine > 0.2].max() < 1e-5
+        counts["rays"] += auv.size
+        counts["other geoms"] += other.sum()
+        counts["slips"] += slip.sum()
+        new = sonar.scan(np.random.default_rng(k))
+        sonar.cast = sonar.cast_mujoco  # the reference scan: everything else the same
+        ref = sonar.scan(np.random.default_rng(k))
+        del sonar.cast
+        if not slip.any():
+            for field in ("auv", "cell", "outcome", "occluded"):
+                np.testing.assert_array_equal(getattr(new, field), getattr(ref, field))
+            for field, tol in (("range", 1e-3), ("p_d", 1e-4), ("p_f", 1e-4)):  # ranges differ as the distances do
+                np.testing.assert_allclose(getattr(new, field), getattr(ref, field), rtol=0, atol=tol)
+            counts["steps"] += 1
+    assert counts["slips"] <= 2 and counts["steps"] >= 10
+    if name in ("rocky", "hulls below", "rocks grazed"):
+        assert counts["other geoms"] > 10
