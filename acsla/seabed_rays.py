@@ -21,7 +21,8 @@ import numpy as np
 
 from acsla.seabed import SeabedMap
 
-START_MARGIN = 0.999  # a bound's s_start is pulled back so that h(s_start) > 0 strictly
+START_MARGIN = 0.999  # a height bound's s_start is pulled back so that h(s_start) > 0 strictly
+PASSES = (True,)  # bound passes (False: shrink the box by its height bound and bound again); the last hands the rest to the trace
 CERTAIN = 1e-9  # m per unit s: a segment whose proven clearance rate exceeds this hits only at its end
 
 
@@ -36,9 +37,8 @@ class SeabedTracer:
         self._per_grid = 1.0 / np.array(seabed.spacing)
         self._top = np.array([self.nx - 1, self.ny - 1], dtype=float)
         self._depth = np.ascontiguousarray(seabed.depths, dtype=float).ravel()  # row-major, positive down
-        tables = _range_max_tables(_square_bounds(seabed.depths))  # (levels, q, rows, cols)
-        self._table_shape = tables.shape
-        self._tables = np.ascontiguousarray(np.moveaxis(tables, 1, -1)).reshape(-1, tables.shape[1])  # q values per box
+        self._highest = -seabed.min_depth  # z of the shallowest point
+        self._tables, self._levels = _box_tables(seabed.depths)
 
     def first_hit(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """(M,) distance from each origin to the segment's first point on the seabed.
@@ -50,23 +50,32 @@ class SeabedTracer:
         length = np.sqrt(np.einsum("mk,mk->m", delta, delta))
         g0, dg = o[:, :2] * self._per_grid, delta[:, :2] * self._per_grid
         s0 = self._entry(g0, dg)
-        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5)
-        # Above the box's shallowest point h > 0: only the rest of the segment, in its own smaller
-        # box, can hit (its slopes bound tighter).
-        s0 = np.maximum(s0, np.minimum(START_MARGIN * (o[:, 2] - bounds[:, 4]) / -delta[:, 2], 1.0))
-        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)
-        # The depth's rate along the segment (per unit s) lies in [q_min, q_max] over its box.
-        up, down = bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg
-        q_max = np.maximum(up, down).sum(axis=1)
-        drop = -delta[:, 2]
-        # From the end (h = 0): h(s) >= (1 - s)(drop - q_max), so h > 0 before it if drop > q_max.
-        todo = np.flatnonzero(drop - q_max <= CERTAIN)
-        if not todo.size:
-            return length
+        # Above the seabed's shallowest point h > 0: only the rest of the segment can hit.
+        s0 = np.maximum(s0, self._above(o[:, 2], self._highest, -delta[:, 2]))
         s = np.ones(len(o))
-        q_min = np.minimum(up[todo], down[todo]).sum(axis=1)
-        s[todo] = self._trace(o[todo], delta[todo], g0[todo], dg[todo], s0[todo], q_min, bounds[todo, 4])
+        rows = np.arange(len(o))  # the segments still open, as indices into the arguments
+        keep = rows
+        for last in PASSES:
+            o, delta, g0, dg, s0, rows = o[keep], delta[keep], g0[keep], dg[keep], s0[keep], rows[keep]
+            bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5) over the rest's box
+            # The depth's rate along the segment (per unit s) lies in [q_min, q_max] over the box.
+            up, down = bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg
+            q_max = np.maximum(up, down).sum(axis=1)
+            # From the end (h = 0): h(s) >= (1 - s)(drop - q_max), so h > 0 before it if drop > q_max.
+            keep = np.flatnonzero(-delta[:, 2] - q_max <= CERTAIN)
+            if not keep.size:
+                return s * length
+            if not last:  # above the box's shallowest point h > 0: a smaller box for the rest
+                s0 = np.maximum(s0, self._above(o[:, 2], bounds[:, 4], -delta[:, 2]))
+        s[rows[keep]] = self._trace(o[keep], delta[keep], g0[keep], dg[keep], s0[keep])
         return s * length
+
+    @staticmethod
+    def _above(z0: np.ndarray, highest: np.ndarray | float, drop: np.ndarray) -> np.ndarray:
+        """s before which a descending segment from z0 stays above the height `highest` (0 for a
+        segment that starts below it or rises)."""
+        clear = (z0 - highest) * START_MARGIN
+        return np.where((clear > 0) & (drop > 0), np.minimum(clear / np.where(drop > 0, drop, 1.0), 1.0), 0.0)
 
     def _entry(self, g0: np.ndarray, dg: np.ndarray) -> np.ndarray:
         """Segment parameter where each segment enters the grid's extent (the ends lie inside)."""
@@ -81,32 +90,23 @@ class SeabedTracer:
 
     def _range_max(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(M, q) maxima over the boxes of grid squares spanned by points a and b (grid
-        coordinates): the max over 4 squares of side 2^l that cover the box."""
-        _, _, rows, cols = self._table_shape
-        top = self._top - 1
-        ends = np.minimum(np.maximum(np.floor(np.stack([a, b])), 0.0), top).astype(np.intp)  # (2, M, 2) squares
+        coordinates): the max over 4 boxes of 2^lx x 2^ly squares whose union is the box."""
+        rows, cols = self.ny - 1, self.nx - 1
+        ends = np.minimum(np.maximum(np.floor(np.stack([a, b])), 0.0), self._top - 1).astype(np.intp)  # (2, M, 2) squares
         lo, hi = np.minimum(ends[0], ends[1]), np.maximum(ends[0], ends[1])
-        span = hi - lo
-        level = np.frexp(np.maximum(span[:, 0], span[:, 1]))[1]  # ceil(log2(squares spanned))
-        far = np.maximum(hi - np.left_shift(1, level)[:, None] + 1, 0)
-        row = (level * rows)[:, None] + np.column_stack([lo[:, 1], far[:, 1]])  # (M, 2)
+        level = np.frexp(hi - lo + 1)[1] - 1  # (M, 2) floor(log2(squares spanned)) in x and y
+        far = hi - np.left_shift(1, level) + 1
+        table = (level[:, 0] * self._levels + level[:, 1]) * rows
+        row = table[:, None] + np.column_stack([lo[:, 1], far[:, 1]])  # (M, 2)
         box = (row * cols)[:, :, None] + np.column_stack([lo[:, 0], far[:, 0]])[:, None, :]  # (M, 2, 2)
         v = np.take(self._tables, box.reshape(-1), axis=0).reshape(len(a), 4, -1)
         return np.maximum(np.maximum(v[:, 0], v[:, 1]), np.maximum(v[:, 2], v[:, 3]))
 
-    def _trace(self, o, delta, g0, dg, s0, q_min, neg_shallowest) -> np.ndarray:
-        """s of the first root of h on [s0, 1] for each segment: the breakpoints of all segments
-        as one ragged array (the start, the crossings of each family, the end)."""
+    def _trace(self, o: np.ndarray, delta: np.ndarray, g0: np.ndarray, dg: np.ndarray, s_start: np.ndarray) -> np.ndarray:
+        """s of the first root of h on [s_start, 1] for each segment: the breakpoints of all
+        segments as one ragged array (the start, the crossings of each family, the end)."""
         m = len(o)
         z0, dz = o[:, 2], delta[:, 2]
-        g_start = g0 + s0[:, None] * dg
-        h0 = z0 + s0 * dz + self._depth_at(g_start[:, 0], g_start[:, 1])
-        # Before s_start, h > 0 is proven: from the start h(s) >= h0 - (s - s0)(drop - q_min), and
-        # above the box's shallowest point h(s) >= z0 + d_min - s drop.
-        fall = -dz - q_min
-        by_slope = np.divide(h0, fall, out=np.ones_like(fall), where=fall > 0)
-        by_height = (z0 - neg_shallowest) / -dz - s0
-        s_start = np.where(h0 > 0, s0 + START_MARGIN * np.minimum(np.maximum(np.maximum(by_slope, by_height), 0.0), 1.0 - s0), s0)
         c0 = np.column_stack([g0, g0[:, 0] - g0[:, 1]])  # x, y and diagonal coordinates
         dc = np.column_stack([dg, dg[:, 0] - dg[:, 1]])
         a, b = c0 + s_start[:, None] * dc, c0 + dc
@@ -126,7 +126,6 @@ class SeabedTracer:
         s[head], s[tail] = s_start, 1.0
         h = z0[ray] + s * dz[ray] + self._depth_at(g0[:, 0][ray] + s * dg[:, 0][ray], g0[:, 1][ray] + s * dg[:, 1][ray])
         h[tail] = 0.0  # the end lies on the surface by construction
-        h[head] = np.where(s_start > s0, np.abs(h[head]), h[head])  # proven positive there (rounding aside)
         below = h[head] < 0
         if below.any():  # a start under the surface: its first hit is where h turns positive
             h *= np.where(below, -1.0, 1.0)[ray]
@@ -136,6 +135,7 @@ class SeabedTracer:
         earlier = np.where(s < s_next[ray], s, -np.inf)
         s_prev = np.maximum.reduceat(earlier, head)
         h_prev = np.maximum.reduceat(np.where(earlier == s_prev[ray], h, -np.inf), head)
+        s_prev = np.where(np.isfinite(s_prev), s_prev, s_next)  # none before: the start is on the surface
         drop = h_prev - h_next  # > 0 but where the start is itself on the surface
         frac = np.divide(h_prev, drop, out=np.zeros_like(drop), where=drop > 0)
         return np.where(drop > 0, s_prev + frac * (s_next - s_prev), s_next)
@@ -166,18 +166,33 @@ def _square_bounds(depths: np.ndarray) -> np.ndarray:
     ])
 
 
-def _range_max_tables(values: np.ndarray) -> np.ndarray:
-    """(levels, q, rows, cols): level l holds the max over the 2^l x 2^l squares of cells starting
-    at each (row, col), clipped at the grid's edge (a square sparse table: any box's max from 4
-    look-ups)."""
-    tables = [values]
-    q, rows, cols = values.shape
-    size = 1
-    while size < max(rows, cols):
-        t = tables[-1]
-        padded = np.full((q, rows + size, cols + size), -np.inf)
-        padded[:, :rows, :cols] = t
-        nxt = np.maximum(np.maximum(padded[:, :rows, :cols], padded[:, size:, :cols]), np.maximum(padded[:, :rows, size:], padded[:, size:, size:]))
-        tables.append(nxt)
-        size *= 2
-    return np.stack(tables)
+_TABLES: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}  # id(depths) -> (depths, tables, levels)
+
+
+def _box_tables(depths: np.ndarray) -> tuple[np.ndarray, int]:
+    """A 2-D sparse table of _square_bounds, shared by the tracers of one depth grid (worlds of
+    one scenario share their depth array): rows of q maxima, table (lx, ly) at
+    (lx * levels + ly) * (rows * cols) holding the max over the 2^lx x 2^ly squares from each
+    square (clipped at the edge). About 5 levels^2 rows cols floats: 25 MB for a 101 x 101 grid."""
+    hit = _TABLES.get(id(depths))
+    if hit is None or hit[0] is not depths:
+        values = np.moveaxis(_square_bounds(depths), 0, -1)  # (rows, cols, q)
+        rows, cols, q = values.shape
+        levels = max(int(np.ceil(np.log2(max(rows, cols)))), 0) + 1
+        tables = np.full((levels, levels, rows, cols, q), -np.inf)
+        tables[0, 0] = values
+        for lx in range(levels):
+            if lx:
+                w = 1 << (lx - 1)
+                tables[lx, 0] = tables[lx - 1, 0]
+                if w < cols:
+                    tables[lx, 0, :, : cols - w] = np.maximum(tables[lx - 1, 0, :, : cols - w], tables[lx - 1, 0, :, w:])
+            for ly in range(1, levels):
+                h = 1 << (ly - 1)
+                tables[lx, ly] = tables[lx, ly - 1]
+                if h < rows:
+                    tables[lx, ly, : rows - h] = np.maximum(tables[lx, ly - 1, : rows - h], tables[lx, ly - 1, h:])
+        while len(_TABLES) >= 4:
+            _TABLES.pop(next(iter(_TABLES)))
+        hit = _TABLES[id(depths)] = (depths, tables.reshape(-1, q), levels)
+    return hit[1], hit[2]

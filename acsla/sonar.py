@@ -130,11 +130,12 @@ class Sonar:
         starts = origins[auv]
         delta = ends - starts
         expected = np.linalg.norm(delta, axis=-1)
+        unit = delta / expected[:, None]
         dist = self.tracer.first_hit(starts, ends)
         geom = np.full(auv.size, self.physics.seabed_mesh_geom, dtype=np.int32)
-        near = self.occluders.near(origins, auv, delta / expected[:, None], dist)
+        near = self.occluders.near(origins, starts, auv, unit, dist)
         if near.size:
-            near_dist, near_geom = self._multi_ray(origins, auv[near], delta[near] / expected[near, None], self.occluders.groups)
+            near_dist, near_geom = self._multi_ray(origins, auv[near], unit[near], self.occluders.groups)
             closer = (near_geom >= 0) & (near_dist < dist[near])
             dist[near[closer]], geom[near[closer]] = near_dist[closer], near_geom[closer]
         return dist, geom, expected
@@ -196,19 +197,20 @@ class Occluders:
         body_radius = np.array([reach[body == b].max() for b in self.bodies])
         self.radius = np.concatenate([body_radius, m.geom_rbound[self.world_geoms]]) + OCCLUDER_MARGIN
         self.body = np.concatenate([self.bodies, np.zeros(len(self.world_geoms), dtype=int)])
+        self._own = self.body[None, :] == physics.hull_body[:, None]  # (N, S) each AUV's own hull
 
     def centres(self) -> np.ndarray:
         d = self.physics.data
         return np.concatenate([d.xpos[self.bodies], d.geom_xpos[self.world_geoms]])
 
-    def near(self, origins: np.ndarray, auv: np.ndarray, unit: np.ndarray, length: np.ndarray) -> np.ndarray:
-        """Indices of the rays (from origins[auv] along unit, this long) that pass within a sphere
-        of another body than their own AUV's hull."""
+    def near(self, origins: np.ndarray, starts: np.ndarray, auv: np.ndarray, unit: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """Indices of the rays (from starts = origins[auv] along unit, this long) that pass within
+        a sphere of another body than their own AUV's hull."""
         c = self.centres()
         offset = c[None, :, :] - origins[:, None, :]  # (N, S, 3), per AUV
-        gap2 = np.einsum("nsk,nsk->ns", offset, offset)
-        gap2[self.body[None, :] == self.physics.hull_body[:, None]] = np.inf  # its own hull: excluded, as MuJoCo does
-        along = unit @ c.T - np.einsum("mk,mk->m", unit, origins[auv])[:, None]  # (M, S) projection on the ray
+        gap2 = np.einsum("nsk,nsk->ns", offset, offset) - self.radius * self.radius  # > 0 outside
+        gap2[self._own] = np.inf  # its own hull: excluded, as MuJoCo does
+        along = unit @ c.T - np.einsum("mk,mk->m", unit, starts)[:, None]  # (M, S) projection on the ray
         t = np.minimum(np.maximum(along, 0.0), length[:, None])
-        miss2 = gap2[auv] - 2.0 * t * along + t * t  # squared distance of the nearest point of the segment
-        return np.flatnonzero((miss2 <= self.radius * self.radius).any(axis=1))
+        # squared distance of the segment's nearest point, minus the radius squared
+        return np.flatnonzero(((gap2[auv] + t * (t - 2.0 * along)) <= 0).any(axis=1))

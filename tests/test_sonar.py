@@ -3,9 +3,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from acsla import seabed_rays
 from acsla.grid import cell_index
 from acsla.paths import ASSETS
 from acsla.scenario import load_scenario
+from acsla.seabed import SeabedMap
 from acsla.simulation import World
 from acsla.sonar import detection_probabilities
 
@@ -318,3 +320,42 @@ def test_traced_cast_equals_mujoco_mesh_cast(name):
     assert counts["slips"] <= 2 and counts["steps"] >= 10
     if name in ("rocky", "hulls below", "rocks grazed"):
         assert counts["other geoms"] > 10
+
+
+def test_box_tables_hold_the_max_over_their_boxes():
+    rng = np.random.default_rng(0)
+    for shape in [(21, 41), (7, 3), (2, 2), (40, 9)]:
+        depths = rng.uniform(5, 15, shape)
+        tables, levels = seabed_rays._box_tables(depths)
+        values = np.moveaxis(seabed_rays._square_bounds(depths), 0, -1)
+        rows, cols, q = values.shape
+        boxes = tables.reshape(levels, levels, rows, cols, q)
+        for _ in range(200):
+            lx, ly = rng.integers(0, levels, 2)
+            y, x = rng.integers(0, rows), rng.integers(0, cols)
+            np.testing.assert_array_equal(boxes[lx, ly, y, x], values[y : y + (1 << ly), x : x + (1 << lx)].reshape(-1, q).max(axis=0))
+
+
+def test_tracer_first_hit_equals_a_dense_search():
+    """Random rough terrain on a non-square grid, segments from above (some from outside the
+    grid's extent, some from under the surface) to surface points: the first sign change of the
+    height over the surface, found by dense sampling, is where the tracer says."""
+    rng = np.random.default_rng(1)
+    seabed = SeabedMap(rng.uniform(4.0, 9.0, (9, 13)), (12.0, 6.0))
+    tracer = seabed_rays.SeabedTracer(seabed)
+    n = 400
+    ends_xy = rng.uniform([0, 0], [12, 6], (n, 2))
+    ends = np.column_stack([ends_xy, seabed.floor_z(ends_xy[:, 0], ends_xy[:, 1])])
+    origins = np.column_stack([rng.uniform(-3, 15, n), rng.uniform(-3, 9, n), rng.uniform(-9.5, -1.0, n)])
+    dist = tracer.first_hit(origins, ends)
+    s = np.linspace(0.0, 1.0, 200_001)
+    delta = ends - origins
+    for k in range(n):
+        p = origins[k] + s[:, None] * delta[k]
+        inside = (p[:, 0] >= 0) & (p[:, 0] <= 12) & (p[:, 1] >= 0) & (p[:, 1] <= 6)
+        h = p[:, 2] - seabed.floor_z(p[:, 0], p[:, 1])
+        first = np.flatnonzero(inside)[0]
+        crossed = np.flatnonzero(inside & (np.sign(h) != np.sign(h[first])))
+        s_hit = s[crossed[0]] if crossed.size else 1.0
+        length = np.linalg.norm(delta[k])
+        assert s_hit - 1e-5 - 1e-9 <= dist[k] / length <= s_hit + 1e-9, k
