@@ -93,6 +93,35 @@ def bench_world(scenario: Scenario, steps: int = 200, repeats: int = 5, seed: in
     return figures
 
 
+def bench_sonar(scenario: Scenario, scans: int = 20, repeats: int = 200, seed: int = 0, out=print) -> dict[str, float]:
+    """Sonar.cast (numpy seabed tracer + MuJoCo near other geoms) against Sonar.cast_mujoco (all
+    rays through MuJoCo, seabed mesh included) on the rays of `scans` recorded scans, each call
+    timed alone and the two taking turns: the best call of each, per scan."""
+    world = World(scenario, seed=seed)
+    rng = np.random.default_rng(seed)
+    turn = scenario.team.max_turn
+    states = []
+    for _ in range(scans):
+        world.advance(rng.uniform(-turn, turn, world.num_auvs))
+        origins = world.physics.sonar_origins()
+        states.append((world.physics.data.qpos.copy(), origins, *world.sonar.candidates(origins)))
+    best = {"new": np.full(scans, np.inf), "old": np.full(scans, np.inf)}
+    casts = {"new": world.sonar.cast, "old": world.sonar.cast_mujoco}
+    for k, (qpos, origins, auv, cell) in enumerate(states):
+        world.physics.data.qpos[:] = qpos
+        world.physics.forward()
+        for _ in range(repeats):
+            for name, cast in casts.items():
+                start = time.perf_counter()
+                cast(origins, auv, cell)
+                best[name][k] = min(best[name][k], time.perf_counter() - start)
+    new, old = best["new"].mean() * 1e3, best["old"].mean() * 1e3
+    rays = float(np.mean([s[2].size for s in states]))
+    out(f"scenario {scenario.name}: {world.num_auvs} AUVs, {rays:.0f} rays per scan; best call per scan, mean over {scans} scans")
+    out(f"cast (numpy tracer): {new:.3f} ms   cast_mujoco: {old:.3f} ms   speed-up {old / new:.2f}x")
+    return {"cast_ms": new, "cast_mujoco_ms": old, "speedup": old / new, "rays": rays, "auvs": world.num_auvs}
+
+
 TABLE1_TARGETS = (2, 3, 4)  # the paper's Table 1
 TABLE1_EPISODES = 500
 
