@@ -6,11 +6,12 @@ diagonal. Along a segment the surface is linear between consecutive crossings of
 surface, h(s), is piecewise linear in the segment parameter s with those crossings as its only
 breakpoints. The first root lies between the first breakpoint where h has left the sign it had at
 the start (s_next) and the breakpoint just before it (s_prev): two masked reductions over the
-crossings in any order (no sort, no march), then the root on that one triangle's plane.
+crossings in any order (no sort, no march), then linear interpolation between the two, exactly.
 
-Most segments need no crossings at all: bounds on the surface's slope along the segment's
-direction (from range-max tables over grid squares) prove that h stays positive until the end, or
-that it cannot reach 0 before some s_start. Only the rest is traced, and only from s_start.
+Most segments need no crossings at all. Above the seabed's shallowest point a segment cannot hit;
+over the box of grid squares the rest of it crosses, exact range maxima of the squares' slopes
+(a 2-D sparse table) bound how fast the depth can grow along the segment, and where the segment
+descends faster, h > 0 all the way to its end: the end is its first hit. Only the rest is traced.
 
 This stands in for MuJoCo's ray query against the seabed mesh in the sonar: that query is most of
 a scan's cost, and the mesh holds the same triangulation (its float32 vertices the only difference).
@@ -22,7 +23,6 @@ import numpy as np
 from acsla.seabed import SeabedMap
 
 START_MARGIN = 0.999  # a height bound's s_start is pulled back so that h(s_start) > 0 strictly
-PASSES = (True,)  # bound passes (False: shrink the box by its height bound and bound again); the last hands the rest to the trace
 CERTAIN = 1e-9  # m per unit s: a segment whose proven clearance rate exceeds this hits only at its end
 
 
@@ -52,22 +52,16 @@ class SeabedTracer:
         s0 = self._entry(g0, dg)
         # Above the seabed's shallowest point h > 0: only the rest of the segment can hit.
         s0 = np.maximum(s0, self._above(o[:, 2], self._highest, -delta[:, 2]))
+        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5) over the rest's box
+        # The depth's rate along the segment (per unit s) is at most q_max over the box ...
+        q_max = np.maximum(bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg)
+        q_max = q_max[:, 0] + q_max[:, 1]
+        # ... and from the end (h = 0) h(s) >= (1 - s)(drop - q_max): h > 0 before it if drop > q_max.
+        rows = np.flatnonzero(-delta[:, 2] - q_max <= CERTAIN)
+        if not rows.size:
+            return length
         s = np.ones(len(o))
-        rows = np.arange(len(o))  # the segments still open, as indices into the arguments
-        keep = rows
-        for last in PASSES:
-            o, delta, g0, dg, s0, rows = o[keep], delta[keep], g0[keep], dg[keep], s0[keep], rows[keep]
-            bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5) over the rest's box
-            # The depth's rate along the segment (per unit s) lies in [q_min, q_max] over the box.
-            up, down = bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg
-            q_max = np.maximum(up, down).sum(axis=1)
-            # From the end (h = 0): h(s) >= (1 - s)(drop - q_max), so h > 0 before it if drop > q_max.
-            keep = np.flatnonzero(-delta[:, 2] - q_max <= CERTAIN)
-            if not keep.size:
-                return s * length
-            if not last:  # above the box's shallowest point h > 0: a smaller box for the rest
-                s0 = np.maximum(s0, self._above(o[:, 2], bounds[:, 4], -delta[:, 2]))
-        s[rows[keep]] = self._trace(o[keep], delta[keep], g0[keep], dg[keep], s0[keep])
+        s[rows] = self._trace(o[rows], delta[rows], g0[rows], dg[rows], s0[rows])
         return s * length
 
     @staticmethod
@@ -80,6 +74,8 @@ class SeabedTracer:
     def _entry(self, g0: np.ndarray, dg: np.ndarray) -> np.ndarray:
         """Segment parameter where each segment enters the grid's extent (the ends lie inside)."""
         s0 = np.zeros(len(g0))
+        if g0.min() >= 0 and (g0 <= self._top).all():  # the usual case, in two cheap calls
+            return s0
         outside = ((g0 < 0) | (g0 > self._top)).any(axis=1)
         if outside.any():  # enter where the last coordinate comes in
             g, d = g0[outside], dg[outside]
