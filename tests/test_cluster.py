@@ -46,7 +46,12 @@ def rows_of(out: Path) -> list[dict[str, str]]:
 
 
 def curves_of(out: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted((out / "curves").iterdir())}
+    """Every stored curve and map of a results folder (its curves.npz), as bytes by key."""
+    from acsla.curves import _stored
+
+    stored = {key: value.tobytes() for key, value in sorted(_stored(out).items())}
+    assert stored, f"no curves stored in {out}"
+    return stored
 
 
 @pytest.fixture(scope="module")
