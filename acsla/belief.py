@@ -21,7 +21,7 @@ def probability(L: np.ndarray) -> np.ndarray:
     """P = 1 / (1 + e^L), computed without overflow for large |L|."""
     L = np.asarray(L, dtype=float)
     e = np.exp(-np.abs(L))
-    return np.where(L >= 0, e / (1 + e), 1 / (1 + e))
+    return np.where(L >= 0, e, 1.0) / (1 + e)  # e / (1 + e) or 1 / (1 + e), one division
 
 
 def increment(outcome: np.ndarray, p_d: np.ndarray, p_f: np.ndarray) -> np.ndarray:
@@ -38,11 +38,12 @@ def bayes_posterior(P: np.ndarray, outcome: np.ndarray, p_d: np.ndarray, p_f: np
 
 def scan_increments(scan: SonarScan, num_auvs: int, num_cells: int) -> tuple[np.ndarray, np.ndarray]:
     """One step's increments per AUV and cell, (N, C), and which cells each AUV observed."""
-    q = np.zeros((num_auvs, num_cells))
-    observed = np.zeros((num_auvs, num_cells), dtype=bool)
-    np.add.at(q, (scan.auv, scan.cell), increment(scan.outcome, scan.p_d, scan.p_f))
-    observed[scan.auv, scan.cell] = True
-    return q, observed
+    flat = scan.auv * num_cells + scan.cell
+    # bincount sums repeated (AUV, cell) pairs in scan order, as np.add.at would, but faster
+    q = np.bincount(flat, increment(scan.outcome, scan.p_d, scan.p_f), minlength=num_auvs * num_cells).reshape(num_auvs, num_cells)
+    observed = np.zeros(num_auvs * num_cells, dtype=bool)
+    observed[flat] = True
+    return q, observed.reshape(num_auvs, num_cells)
 
 
 def entropy(P: np.ndarray) -> np.ndarray:

@@ -15,6 +15,10 @@ Two modes, chosen by the scenario's `fusion.mode`:
 Both keep per-cell time stamps (Rules 1-2). Messages are lost with probability `link_loss` each
 (per directed link and step); inactive (dropped-out) AUVs neither send nor receive. All arrays are
 (AUVs, cells).
+
+Cost: the work per step goes over heard links only, (links x cells), never (N x N x cells): each
+AUV's heard AUVs sit in a padded table (`heard_table`), and sums over them run in ascending AUV
+order, the order of the dense formulas (so the results are the same bits).
 """
 from __future__ import annotations
 
@@ -27,9 +31,11 @@ MODES = ("consensus", "exact_once")
 NEVER = -1  # time stamp of a cell nobody has observed
 
 
-def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator) -> np.ndarray:
-    """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included)."""
-    heard = (pair_distances(positions) <= radius) & active[:, None] & active[None, :]
+def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator, distances: np.ndarray | None = None) -> np.ndarray:
+    """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included).
+    `distances`: pair_distances(positions) if the caller has them already."""
+    d = pair_distances(positions) if distances is None else distances
+    heard = (d <= radius) & active[:, None] & active[None, :]
     if link_loss > 0:
         heard &= rng.random(heard.shape) >= link_loss
     np.fill_diagonal(heard, True)
@@ -45,6 +51,16 @@ def consensus_weights(heard: np.ndarray) -> np.ndarray:
     return w
 
 
+def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, K) the AUVs each row of `heard` marks, in ascending order, padded with `pad` (per row or
+    one index) up to K, the largest row count; and (N, K) bool, which slots are real."""
+    count = heard.sum(axis=1)
+    k = int(count.max()) if count.size else 0
+    order = np.argsort(~heard, axis=1, kind="stable")[:, :k]
+    real = np.arange(k) < count[:, None]
+    return np.where(real, order, pad), real
+
+
 class TeamBelief:
     """The maps and time stamps of one team, updated once per decision step."""
 
@@ -55,6 +71,8 @@ class TeamBelief:
         self.mode = mode
         self.l_max = l_max
         self.prior = prior_log_odds
+        self._own = np.arange(num_auvs)
+        self._zero_row = np.zeros((1, num_cells))
         self.reset()
 
     def reset(self) -> None:
@@ -71,33 +89,49 @@ class TeamBelief:
     def update(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """One step: own observations (Rule 1), then one round of sharing with who was heard."""
         self.stamp[observed] = step  # Rule 1
+        others, _ = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])  # padded with i itself
+        their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
-            self._consensus(q, heard)
+            self._consensus(q, heard, others, their_stamps)
         else:
             self._exact_once(q, observed, heard, step)
-        # Rule 2: the newest stamp among the neighbours that took part
-        self.stamp = np.where(heard[:, :, None], self.stamp[None, :, :], NEVER).max(axis=1)
+        # Rule 2: the newest stamp among the neighbours that took part (a padded slot is i itself)
+        if others.shape[1]:
+            self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
 
-    def _consensus(self, q: np.ndarray, heard: np.ndarray) -> None:
-        L = self.L + heard.astype(float) @ q  # formula 13, own increment included (i in N_i)
-        w = consensus_weights(heard)
-        np.fill_diagonal(w, 0.0)
-        differ = self.stamp[:, None, :] != self.stamp[None, :, :]  # Rule 3, on the stamps after Rule 1
-        mixed = L + np.einsum("ij,ijc->ic", w, differ * (L[None, :, :] - L[:, None, :]))  # formula 14
-        self.L = np.clip(mixed, -self.l_max, self.l_max)
+    def _consensus(self, q: np.ndarray, heard: np.ndarray, others: np.ndarray, their_stamps: np.ndarray) -> None:
+        # formula 13, own increment included (i in N_i): heard @ q, summed in ascending j
+        members, _ = heard_table(heard, self.n)  # padded with the zero row
+        L = self.L + np.concatenate([q, self._zero_row])[members].sum(axis=1)
+        if others.shape[1]:
+            # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
+            # padded slot is i itself, whose difference is 0
+            differ = their_stamps != self.stamp[:, None, :]
+            L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
+        self.L = np.clip(L, -self.l_max, self.l_max)
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
-        own = np.arange(self.n)
+        n, own = self.n, self._own
         sensed = observed.any(axis=1)
-        held = self.evidence.copy()
-        self.evidence[own, own] += q  # the unclamped running sums only de-duplicate ...
         self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
         # For every (holder i, originator o): the heard neighbour holding o's newest sum.
         offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
         source = offered.argmax(axis=1)  # [i, o]
-        self.evidence = self.evidence[source, own[None, :]]
         self.evidence_step = self.evidence_step[source, own[None, :]]
-        # ... the map takes only what is new to it, and is clamped as state (SPEC §3), so a
-        # saturated belief can still be revised by contrary evidence.
-        fresh = (self.evidence - held).sum(axis=1)
+        # Only the sums that change: taken from a neighbour, or an originator's own that grew. The
+        # unclamped running sums only de-duplicate ...
+        holder, origin = np.nonzero((source != own[:, None]) | np.eye(n, dtype=bool))  # by holder, then originator
+        src = source[holder, origin]
+        held = self.evidence[holder, origin]
+        new = self.evidence[src, origin]
+        grew = src == origin  # the originator's own sum, which takes this step's increments
+        new[grew] += q[origin[grew]]
+        self.evidence[holder, origin] = new
+        # ... the map takes only what is new to it (summed over originators in ascending order), and
+        # is clamped as state (SPEC §3), so a saturated belief can still be revised by contrary evidence.
+        count = np.bincount(holder, minlength=n)  # >= 1: every holder has its own row
+        slot = np.arange(holder.size) - np.repeat(np.cumsum(count) - count, count)
+        change = np.zeros((n, int(count.max()), self.c))
+        change[holder, slot] = new - held
+        fresh = change.sum(axis=1)  # in slot order, as the dense sum over originators
         self.L = np.clip(self.L + fresh, -self.l_max, self.l_max)

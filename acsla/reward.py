@@ -55,7 +55,12 @@ def uncertainty_reduction(eta_prev: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return (eta_prev - eta) / np.maximum(eta_prev, 1e-12)
 
 
+def weights(cfg: Reward) -> dict[str, float]:
+    """Each term's weight β."""
+    return {"declare": cfg.beta1, "all_found": cfg.beta2, "missed": cfg.beta3, "dispersion": cfg.beta4, "collision": cfg.beta5, "time": cfg.beta6, "uncertainty": cfg.beta7}
+
+
 def weigh(raw: dict[str, np.ndarray], cfg: Reward) -> dict[str, np.ndarray]:
     """The weighted terms; their sum is the reward."""
-    weights = {"declare": cfg.beta1, "all_found": cfg.beta2, "missed": cfg.beta3, "dispersion": cfg.beta4, "collision": cfg.beta5, "time": cfg.beta6, "uncertainty": cfg.beta7}
-    return {name: weights[name] * raw[name] for name in TERMS}
+    w = weights(cfg)
+    return {name: w[name] * raw[name] for name in TERMS}

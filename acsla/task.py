@@ -25,6 +25,9 @@ from acsla.simulation import World
 from acsla.sonar import SonarScan, detection_probabilities
 
 
+_TERM_ROW = {name: k for k, name in enumerate(R.TERMS)}
+
+
 @dataclass(frozen=True)
 class TeamView:
     """What a planner may know about the team at a decision step (the policies' input)."""
@@ -52,7 +55,11 @@ class CooperativeSearch(base.Task):
         self.belief = TeamBelief(self.num_auvs, self.num_cells, scenario.fusion.mode, b.l_max, float(log_odds(b.prior)))
         obs = scenario.observation
         self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma, obs.ego_cells, obs.ego_resolution, (b.p_minus, b.p_plus))
-        self._dropouts = {(d.step, d.auv) for d in scenario.fusion.dropouts}
+        self._dropouts: dict[int, list[int]] = {}  # step -> the AUVs failing before it
+        for d in scenario.fusion.dropouts:
+            self._dropouts.setdefault(d.step, []).append(d.auv)
+        weights = R.weights(scenario.reward)
+        self._weights = np.array([[weights[name]] for name in R.TERMS])  # (terms, 1), R.TERMS order
         self._reset_state()
         self.reseed(scenario.seed if seed is None else seed)
 
@@ -72,59 +79,84 @@ class CooperativeSearch(base.Task):
         self.truncated = False
         self.last_scan: SonarScan | None = None
         self.heard = np.eye(self.num_auvs, dtype=bool)
+        self.P = self._probabilities()
         self.eta = R.uncertainty(self.belief.L, self.scenario.reward.beta_eta)
         self.raw_terms = {name: np.zeros(self.num_auvs) for name in R.TERMS}
         self.reward_terms = dict(self.raw_terms)
+        self._reward = np.zeros(self.num_auvs)
         self.metrics = EpisodeMetrics(self.world.target_cells.copy(), self.scenario.belief.p_plus, self.scenario.team.avoidance_radius)
 
     def before_step(self, action, physics) -> None:
         action = np.asarray(action, dtype=float).reshape(-1)
         if action.shape != (self.num_auvs,) or not np.isfinite(action).all():
             raise ValueError(f"action must be {self.num_auvs} finite heading changes (rad), got {np.asarray(action).shape}")
-        for step, auv in self._dropouts:
-            if step == self.step:
-                self.world.fail(auv)
+        for auv in self._dropouts.get(self.step, ()):
+            self.world.fail(auv)
         self.world.begin_step(action)
 
     def after_step(self, physics) -> None:
-        sc = self.scenario
+        """The search layer's step, in parts (the benchmark times each): belief, fusion, metrics,
+        reward. The world's positions and pair distances are read once and shared by all."""
         self.step += 1
-        P_prev = self.belief.P
         scan = self.last_scan = self.world.end_step()
-        q, observed = scan_increments(scan, self.num_auvs, self.num_cells)
-        own = np.clip(self.belief.L + q, -sc.belief.l_max, sc.belief.l_max)  # each map after its own scan only
         positions = physics.auv_positions()
-        active = self.world.active
-        self.heard = neighbours(positions, sc.team.communication_radius, active, sc.fusion.link_loss, self.world.comms_rng)
-        self.belief.update(q, observed, self.heard, self.step)
-        P = self.belief.P
-        P_bar = team_map(P, active)
         distances = R.pair_distances(positions)
+        active = self.world.active
+        q, observed, own = self._sense(scan)
+        P_prev = self.P
+        self._fuse(q, observed, positions, distances, active)
+        self._score(distances, active)
+        self._rewards(P_prev, self.P, own, distances, active)
+
+    def _probabilities(self) -> np.ndarray:
+        """The maps' P, once per step (reward, observation and planners share it; read-only)."""
+        P = self.belief.P
+        P.setflags(write=False)
+        return P
+
+    def _sense(self, scan: SonarScan) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Each AUV's increments and, if the reward credits them, its map after its own scan only."""
+        q, observed = scan_increments(scan, self.num_auvs, self.num_cells)
+        l_max = self.scenario.belief.l_max
+        own = np.clip(self.belief.L + q, -l_max, l_max) if self.scenario.reward.credit == "own" else None
+        return q, observed, own
+
+    def _fuse(self, q: np.ndarray, observed: np.ndarray, positions: np.ndarray, distances: np.ndarray, active: np.ndarray) -> None:
+        sc = self.scenario
+        self.heard = neighbours(positions, sc.team.communication_radius, active, sc.fusion.link_loss, self.world.comms_rng, distances)
+        self.belief.update(q, observed, self.heard, self.step)
+        self.P = self._probabilities()
+
+    def _score(self, distances: np.ndarray, active: np.ndarray) -> None:
+        """Metrics and termination, on the team map."""
+        sc = self.scenario
+        P_bar = team_map(self.P, active)
         self.metrics.record(self.step, P_bar, distances)
         self.done = all_decided(P_bar, sc.belief.p_plus, sc.belief.p_minus)
         self.truncated = not self.done and self.step >= sc.episode.k_max
-        self._rewards(P_prev, P, own, distances, active)
 
-    def _rewards(self, P_prev: np.ndarray, P: np.ndarray, own: np.ndarray, distances: np.ndarray, active: np.ndarray) -> None:
+    def _rewards(self, P_prev: np.ndarray, P: np.ndarray, own: np.ndarray | None, distances: np.ndarray, active: np.ndarray) -> None:
         sc, n = self.scenario, self.num_auvs
         eta = R.uncertainty(self.belief.L, sc.reward.beta_eta)
         credited = eta if sc.reward.credit == "team" else R.uncertainty(own, sc.reward.beta_eta)
-        raw = {name: np.zeros(n) for name in R.TERMS}
-        raw["declare"] = R.new_declarations(P_prev, P, sc.belief.p_plus)
-        raw["dispersion"] = R.dispersion(distances, sc.team.communication_radius, active)
-        raw["collision"] = R.collision(distances, sc.team.avoidance_radius, sc.reward.collision_floor)
-        raw["uncertainty"] = R.uncertainty_reduction(self.eta, credited)
+        raw = np.zeros((len(R.TERMS), n))  # one row per term, R.TERMS order
+        row = _TERM_ROW
+        raw[row["declare"]] = R.new_declarations(P_prev, P, sc.belief.p_plus)
+        raw[row["dispersion"]] = R.dispersion(distances, sc.team.communication_radius, active)
+        raw[row["collision"]] = R.collision(distances, sc.team.avoidance_radius, sc.reward.collision_floor)
+        raw[row["uncertainty"]] = R.uncertainty_reduction(self.eta, credited)
         if self.done or self.truncated:
-            raw["all_found"], raw["missed"] = R.end_of_search(P, self.world.target_cells, sc.belief.p_plus)
-            raw["time"] = np.full(n, R.time_bonus(self.step, sc.episode.k_max, sc.reward))
-        for name in raw:  # a failed AUV earns nothing
-            raw[name] = np.where(active, raw[name], 0.0)
+            raw[row["all_found"]], raw[row["missed"]] = R.end_of_search(P, self.world.target_cells, sc.belief.p_plus)
+            raw[row["time"]] = R.time_bonus(self.step, sc.episode.k_max, sc.reward)
+        raw[:, ~active] = 0.0  # a failed AUV earns nothing
+        weighed = self._weights * raw  # R.weigh, all terms at once
         self.eta = eta
-        self.raw_terms = raw
-        self.reward_terms = R.weigh(raw, sc.reward)
+        self.raw_terms = dict(zip(R.TERMS, raw))
+        self.reward_terms = dict(zip(R.TERMS, weighed))
+        self._reward = weighed.sum(axis=0)  # term by term, in R.TERMS order, as sum(reward_terms)
 
     def get_reward(self, physics) -> np.ndarray:
-        return sum(self.reward_terms.values()).astype(float)
+        return self._reward.copy()
 
     def get_termination(self, physics):
         """The task decides both endings (the env has no time limit of its own): decided -> terminal
@@ -134,7 +166,7 @@ class CooperativeSearch(base.Task):
         return 1.0 if self.truncated else None
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
-        return self.observer.build(self.belief.P, physics.auv_positions(), physics.auv_headings(), self.heard)
+        return self.observer.build(self.P, physics.auv_positions(), physics.auv_headings(), self.heard)
 
     def action_spec(self, physics) -> specs.BoundedArray:
         theta = self.scenario.team.max_turn
@@ -165,7 +197,7 @@ class CooperativeSearch(base.Task):
 
     def view(self, observation: dict[str, np.ndarray] | None = None) -> TeamView:
         physics = self.world.physics
-        return TeamView(self.step, physics.auv_positions(), physics.auv_headings(), physics.sonar_origins(), self.world.active.copy(), self.belief.L.copy(), self.belief.P, observation or {})
+        return TeamView(self.step, physics.auv_positions(), physics.auv_headings(), physics.sonar_origins(), self.world.active.copy(), self.belief.L.copy(), self.P, observation or {})
 
     def expected_footprint(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The sonar model without rays, for planning: (which origin, cell, p_d, p_f) at hypothetical
