@@ -48,8 +48,9 @@ def scan_increments(scan: SonarScan, num_auvs: int, num_cells: int) -> tuple[np.
 
 def entropy(P: np.ndarray) -> np.ndarray:
     """Binary entropy per cell (nats); 0 at P = 0 or 1."""
-    P = np.clip(np.asarray(P, dtype=float), 1e-300, 1.0)
-    Q = np.clip(1.0 - np.asarray(P, dtype=float), 1e-300, 1.0)
+    P = np.asarray(P, dtype=float)
+    Q = np.minimum(np.maximum(1.0 - P, 1e-300), 1.0)  # np.clip's values, without its overhead
+    P = np.minimum(np.maximum(P, 1e-300), 1.0)
     return -(P * np.log(P) + Q * np.log(Q))
 
 

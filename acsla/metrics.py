@@ -1,6 +1,7 @@
 """How a search is scored (SPEC §8): team-map entropy, search time, and set accuracy of the targets."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,7 +11,7 @@ from acsla.belief import entropy
 
 def team_map(P: np.ndarray, active: np.ndarray) -> np.ndarray:
     """P̄: the mean of the working AUVs' maps (a failed AUV's frozen map would only drag it back)."""
-    return P[active].mean(axis=0) if active.any() else P.mean(axis=0)
+    return P.mean(axis=0) if active.all() or not active.any() else P[active].mean(axis=0)
 
 
 def team_entropy(P_bar: np.ndarray) -> float:
@@ -34,6 +35,14 @@ def set_scores(declared: np.ndarray, true_cells: np.ndarray) -> dict[str, float]
     }
 
 
+@functools.lru_cache(maxsize=64)
+def _upper(n: int) -> np.ndarray:
+    """(n, n) bool, the pairs i < j (np.triu's mask, built once per team size)."""
+    mask = np.triu(np.ones((n, n), dtype=bool), 1)
+    mask.setflags(write=False)
+    return mask
+
+
 @dataclass
 class EpisodeMetrics:
     """Accumulates one episode's figures step by step."""
@@ -47,7 +56,7 @@ class EpisodeMetrics:
 
     def record(self, step: int, P_bar: np.ndarray, distances: np.ndarray) -> None:
         self.entropy.append(team_entropy(P_bar))
-        self.collisions += int(np.triu(distances < self.avoid_radius, 1).sum())
+        self.collisions += int(np.count_nonzero((distances < self.avoid_radius) & _upper(len(distances))))
         if self.steps_to_all_targets is None and (P_bar[self.true_cells] > self.p_plus).all():
             self.steps_to_all_targets = step
 

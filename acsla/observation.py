@@ -5,12 +5,14 @@ import math
 
 import numpy as np
 
+from acsla.fusion import heard_table
+
 
 def gaussian_bumps(centres: np.ndarray, grid_x: np.ndarray, grid_y: np.ndarray, sigma: float) -> np.ndarray:
     """(M, H, W) maps with a unit Gaussian at each centre (grid coordinates in the same units)."""
     dx = grid_x[None, None, :] - centres[:, 0, None, None]
     dy = grid_y[None, :, None] - centres[:, 1, None, None]
-    return np.exp(-(dx**2 + dy**2) / (2 * sigma**2))
+    return np.exp((dx**2 + dy**2) / -(2 * sigma**2))  # the sign on the divisor: the same bits, one pass fewer
 
 
 EGO_CHANNELS = ("uncertainty", "undecided", "inside", "teammates")
@@ -31,17 +33,27 @@ class ObservationBuilder:
         self.position_sigma = position_sigma * min(cell_size)
         self.neighbour_sigma = neighbour_sigma * min(cell_size)
         # The egocentric view: row 0 is farthest ahead, column 0 farthest to the left. Each view
-        # cell averages m x m samples of the map so that no map cell is skipped.
+        # cell averages m x m samples of the map so that no map cell is skipped. A sample sits at
+        # (centre of its view row + sub-offset a) ahead and (centre of its column + sub-offset b)
+        # to the left, so its map point, x + ahead cos - left sin and y + ahead sin + left cos, is
+        # one sum of a per-row and a per-column term: (m, S) tables, broadcast to (m, m, S, S)
+        # samples stored sample-major (the mean over a cell's samples then adds whole blocks).
         self.ego_cells = ego_cells
         centres = (ego_cells / 2 - np.arange(ego_cells) - 0.5) * ego_resolution  # ahead / left, metres
         m = math.ceil(ego_resolution / min(cell_size))
         sub = ((np.arange(m) + 0.5) / m - 0.5) * ego_resolution
-        ahead = (centres[:, None, None, None] + sub[None, None, :, None]) * np.ones((1, ego_cells, 1, m))
-        left = (centres[None, :, None, None] + sub[None, None, None, :]) * np.ones((ego_cells, 1, m, 1))
-        self.ego_ahead, self.ego_left = ahead.reshape(-1), left.reshape(-1)  # samples, view-major
+        self.ego_offsets = sub[:, None] + centres[None, :]  # (m, S): [a, row] ahead, [b, column] left
         self.ego_samples = m * m
         self.ego_centres = centres
         self.p_minus, self.p_plus = thresholds
+        # Per-cell maps of the channels with a one-cell frame around the region: a sample outside
+        # reads 0 uncertainty, not undecided, not inside, without a mask on every sample. The
+        # samples then only gather (the map channels cost O(cells), the samples O(view)).
+        self._frame = (self.ny + 2, self.nx + 2)
+        inside = np.zeros(self._frame)
+        inside[1:-1, 1:-1] = 1.0
+        self._framed_inside = inside.reshape(-1)
+        self._index_high = np.array([self.nx, self.ny], dtype=float)
 
     @property
     def ego_shape(self) -> tuple[int, int, int]:
@@ -56,40 +68,65 @@ class ObservationBuilder:
         (an AUV knows where the others are from their messages)."""
         n = len(positions)
         xy = positions[:, :2]
-        belief = P.reshape(n, self.ny, self.nx)
         position = gaussian_bumps(xy, self.centres_x, self.centres_y, self.position_sigma)
-        rel = xy[None, :, :] - xy[:, None, :]  # [i, j] = position of j seen from i
-        visible = heard & ~np.eye(n, dtype=bool) & (np.abs(rel) <= self.half * min(self.cell_size)).all(axis=-1)
-        bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(n, n, 2 * self.half, 2 * self.half)
-        cooperation = (bumps * visible[:, :, None, None]).sum(axis=1)
-        heading = np.column_stack([np.sin(headings), np.cos(headings)])
-        ego = self.egocentric(P, xy, headings, rel, heard & ~np.eye(n, dtype=bool))
+        # Bumps only for the heard AUVs (a padded table, (N, K)), zeroed where they do not show.
+        others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None])
+        rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
+        shows = real & (np.abs(rel) <= self.half * min(self.cell_size)).all(axis=-1)
+        bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
+        if not shows.all():
+            bumps[~shows] = 0.0
+        cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
+        heading = np.empty((n, 2), dtype=np.float32)
+        heading[:, 0], heading[:, 1] = np.sin(headings), np.cos(headings)
         return {
-            "belief": belief.astype(np.float32),
+            "belief": P.reshape(n, self.ny, self.nx).astype(np.float32),
             "position": position.astype(np.float32),
             "cooperation": cooperation.astype(np.float32),
-            "heading": heading.astype(np.float32),
-            "ego": ego.astype(np.float32),
+            "heading": heading,
+            "ego": self.egocentric(P, xy, headings, rel, real),
         }
 
-    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, visible: np.ndarray) -> np.ndarray:
-        """(N, 4, S, S): per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0 outside the
-        region); 1 if any map cell there is undecided (P- <= P <= P+: the episode waits for it,
-        however faint its uncertainty); the share inside the region; bumps at heard teammates."""
-        n, s = len(xy), self.ego_cells
-        c, si = np.cos(headings)[:, None], np.sin(headings)[:, None]
-        px = xy[:, 0, None] + self.ego_ahead * c - self.ego_left * si
-        py = xy[:, 1, None] + self.ego_ahead * si + self.ego_left * c
-        ix = np.floor(px / self.cell_size[0]).astype(int)
-        iy = np.floor(py / self.cell_size[1]).astype(int)
-        inside = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
-        flat = np.where(inside, iy * self.nx + ix, 0)
-        p = np.take_along_axis(P, flat, axis=1)
-        uncertainty = np.where(inside, 4.0 * p * (1.0 - p), 0.0)
-        undecided = inside & (p >= self.p_minus) & (p <= self.p_plus)
-        shape = (n, s, s, self.ego_samples)
-        ahead = rel[..., 0] * c + rel[..., 1] * si  # [i, j] = j's place in i's frame
+    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
+        """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0
+        outside the region); 1 if any map cell there is undecided (P- <= P <= P+: the episode waits
+        for it, however faint its uncertainty); the share inside the region; bumps at heard
+        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`)."""
+        n, s, k = len(xy), self.ego_cells, self.ego_samples
+        rows, cols = self._frame
+        c, si = np.cos(headings), np.sin(headings)
+        # The samples' map cells, as whole numbers in floats (exact), x and y at once: (2, N, m, m, S, S)
+        ahead = self.ego_offsets[None, :, None, :, None]  # (1, m, 1, S, 1)
+        left = self.ego_offsets[None, None, :, None, :]  # (1, 1, m, 1, S)
+        turn = np.stack([c, si])[:, :, None, None, None, None]  # [cos, sin]
+        at = (xy.T[:, :, None, None, None, None] + ahead * turn) + left * (turn[::-1] * np.array([-1.0, 1.0])[:, None, None, None, None, None])
+        if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
+            at /= self.cell_size[:, None, None, None, None, None]
+        np.floor(at, out=at)
+        np.maximum(at, -1.0, out=at)  # outside the region: onto the frame
+        np.minimum(at, self._index_high[:, None, None, None, None, None], out=at)
+        local = (at[1] * cols + at[0]).reshape(n, -1).astype(np.intp) + (cols + 1)  # index into one framed map
+        framed = np.zeros((2, n, rows, cols))
+        inner = P.reshape(n, self.ny, self.nx)
+        framed[0, :, 1:-1, 1:-1] = 4.0 * inner * (1.0 - inner)
+        framed[1, :, 1:-1, 1:-1] = (inner >= self.p_minus) & (inner <= self.p_plus)
+        flat = local + (np.arange(n) * (rows * cols))[:, None]
+        framed = framed.reshape(2, -1)
+        blocks = (n, k, s, s)
+        out = np.empty((n, 4, s, s), dtype=np.float32)
+        uncertainty = np.take(framed[0], flat)
+        if k < 8:
+            out[:, 0] = uncertainty.reshape(blocks).sum(axis=1) / k  # block by block, as np.mean adds them
+        else:  # np.mean adds 8 or more in a tree: take the mean the same way
+            out[:, 0] = np.ascontiguousarray(uncertainty.reshape(n, k, s * s).transpose(0, 2, 1)).mean(-1).reshape(n, s, s)
+        out[:, 1] = np.take(framed[1], flat).reshape(blocks).max(axis=1)
+        out[:, 2] = np.take(self._framed_inside, local).reshape(blocks).sum(axis=1) / k
+        c, si = c[:, None], si[:, None]
+        ahead = rel[..., 0] * c + rel[..., 1] * si  # [i, k]: the heard AUV's place in i's frame
         left = -rel[..., 0] * si + rel[..., 1] * c
-        bumps = np.exp(-((self.ego_centres[None, None, :, None] - ahead[..., None, None]) ** 2 + (self.ego_centres[None, None, None, :] - left[..., None, None]) ** 2) / (2 * self.neighbour_sigma**2))
-        teammates = (bumps * visible[:, :, None, None]).sum(axis=1)
-        return np.stack([uncertainty.reshape(shape).mean(-1), undecided.reshape(shape).max(-1), inside.reshape(shape).mean(-1), teammates], axis=1)
+        # exp(-(a + b) / 2σ²) with the sign on the divisor (the same bits)
+        bumps = np.exp(((self.ego_centres[None, None, :, None] - ahead[..., None, None]) ** 2 + (self.ego_centres[None, None, None, :] - left[..., None, None]) ** 2) / -(2 * self.neighbour_sigma**2))
+        if not real.all():
+            bumps[~real] = 0.0
+        out[:, 3] = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
+        return out
