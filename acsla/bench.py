@@ -120,6 +120,7 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     out(f"scenario {scenario.name}: {scenario.team.num_auvs} AUVs, fusion {scenario.fusion.mode}")
     out(f"world step: {w * 1e3:.3f} ms   env step: {e * 1e3:.3f} ms   search layer: {(e - w) * 1e3:.3f} ms per step")
     out(f"env/world ratio: {e / w:.2f}")
+    bench_search(scenario, steps, repeats, seed, out)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         rows = evaluate(scenario, list(BASELINES), list(TABLE1_TARGETS), [scenario.team.num_auvs], table_episodes, seed, Path(tmp), workers=workers, progress=False)
@@ -130,6 +131,50 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers")
     out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes): {projected / 60:.1f} min (goal <= 10 min)")
     return {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "table_wall_s": wall, "table_projected_min": projected / 60}
+
+
+SEARCH_PARTS = {"belief": "_sense", "fusion": "_fuse", "metrics": "_score", "reward": "_rewards", "observation": "get_observation"}  # part -> CooperativeSearch method
+
+
+def bench_search(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int = 0, out=print) -> dict[str, float]:
+    """The search layer's cost per decision step split by part (ms), timed inside the env while it
+    flies random heading changes: each part's median step (a shared machine's interruptions fall
+    in the tails), the least of `repeats` runs. The parts are the task's own methods."""
+    from acsla.task import make_env
+
+    env = make_env(scenario, seed=seed)
+    task = env.task
+    spent: dict[str, float] = {}
+
+    def timed(name: str, method: Callable) -> Callable:
+        def run(*args, **kwargs):
+            start = time.perf_counter()
+            result = method(*args, **kwargs)
+            spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
+            return result
+
+        return run
+
+    for name, method in SEARCH_PARTS.items():
+        setattr(task, method, timed(name, getattr(task, method)))  # on the instance: the class is untouched
+    rng = np.random.default_rng(seed)
+    turn = scenario.team.max_turn
+    commands = rng.uniform(-turn, turn, size=(steps, scenario.team.num_auvs))
+    best = {name: float("inf") for name in SEARCH_PARTS}
+    for _ in range(repeats):
+        env.reset()
+        rows = []
+        for command in commands:
+            spent.clear()
+            last = env.step(command).last()
+            rows.append([spent.get(name, 0.0) for name in SEARCH_PARTS])
+            if last:
+                env.reset()
+        for name, ms in zip(SEARCH_PARTS, np.median(np.array(rows), axis=0) * 1e3):
+            best[name] = min(best[name], float(ms))
+    best["total"] = sum(best.values())
+    out(f"search layer by part, ms per step ({scenario.team.num_auvs} AUVs, {scenario.region.cells[0]}x{scenario.region.cells[1]} cells, fusion {scenario.fusion.mode}): " + "  ".join(f"{name} {ms:.3f}" for name, ms in best.items()))
+    return best
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 50, threads: int = 2, out=print) -> dict[str, float]:

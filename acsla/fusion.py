@@ -29,6 +29,7 @@ from acsla.grid import pair_distances
 
 MODES = ("consensus", "exact_once")
 NEVER = -1  # time stamp of a cell nobody has observed
+DENSE_SUM_UP_TO = 8  # team sizes up to which heard_sum uses the dense product
 
 
 def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator, distances: np.ndarray | None = None) -> np.ndarray:
@@ -61,6 +62,19 @@ def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, n
     return np.where(real, order, pad), real
 
 
+def heard_sum(heard: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there). Larger ones:
+    over the nonzero increments only, (links x looks) work instead of (N x N x cells), added in
+    ascending j, as BLAS adds them for N <= 8."""
+    n, c = q.shape
+    if n <= DENSE_SUM_UP_TO:
+        return heard.astype(float) @ q
+    j, cell = np.nonzero(q)  # by originator j
+    value = q[j, cell]
+    look, i = np.nonzero(heard[:, j].T)  # every (look, listener), by look: ascending j per target
+    return np.bincount(i * c + cell[look], value[look], minlength=n * c).reshape(n, c)
+
+
 class TeamBelief:
     """The maps and time stamps of one team, updated once per decision step."""
 
@@ -72,12 +86,12 @@ class TeamBelief:
         self.l_max = l_max
         self.prior = prior_log_odds
         self._own = np.arange(num_auvs)
-        self._zero_row = np.zeros((1, num_cells))
         self.reset()
 
     def reset(self) -> None:
         self.L = np.full((self.n, self.c), self.prior)
         self.stamp = np.full((self.n, self.c), NEVER, dtype=np.int64)
+        self.heard_others = heard_table(np.zeros((self.n, self.n), dtype=bool), self._own[:, None])
         if self.mode == "exact_once":
             self.evidence = np.zeros((self.n, self.n, self.c))  # [holder, originator, cell]
             self.evidence_step = np.full((self.n, self.n), NEVER, dtype=np.int64)
@@ -89,7 +103,8 @@ class TeamBelief:
     def update(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """One step: own observations (Rule 1), then one round of sharing with who was heard."""
         self.stamp[observed] = step  # Rule 1
-        others, _ = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])  # padded with i itself
+        # The heard others of each AUV, padded with itself; the observation layer reuses the table.
+        others, _ = self.heard_others = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])
         their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
             self._consensus(q, heard, others, their_stamps)
@@ -100,9 +115,7 @@ class TeamBelief:
             self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
 
     def _consensus(self, q: np.ndarray, heard: np.ndarray, others: np.ndarray, their_stamps: np.ndarray) -> None:
-        # formula 13, own increment included (i in N_i): heard @ q, summed in ascending j
-        members, _ = heard_table(heard, self.n)  # padded with the zero row
-        L = self.L + np.concatenate([q, self._zero_row])[members].sum(axis=1)
+        L = self.L + heard_sum(heard, q)  # formula 13, own increment included (i in N_i)
         if others.shape[1]:
             # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
             # padded slot is i itself, whose difference is 0
@@ -129,9 +142,10 @@ class TeamBelief:
         self.evidence[holder, origin] = new
         # ... the map takes only what is new to it (summed over originators in ascending order), and
         # is clamped as state (SPEC §3), so a saturated belief can still be revised by contrary evidence.
-        count = np.bincount(holder, minlength=n)  # >= 1: every holder has its own row
-        slot = np.arange(holder.size) - np.repeat(np.cumsum(count) - count, count)
-        change = np.zeros((n, int(count.max()), self.c))
-        change[holder, slot] = new - held
+        changed = np.zeros((n, n), dtype=bool)
+        changed[holder, origin] = True
+        rank = np.cumsum(changed, axis=1) - 1  # slot of each changed sum in its holder's row
+        change = np.zeros((n, int(rank[:, -1].max()) + 1, self.c))
+        change[holder, rank[holder, origin]] = new - held
         fresh = change.sum(axis=1)  # in slot order, as the dense sum over originators
         self.L = np.clip(self.L + fresh, -self.l_max, self.l_max)

@@ -63,14 +63,15 @@ class ObservationBuilder:
     def cooperation_shape(self) -> tuple[int, int]:
         return 2 * self.half, 2 * self.half
 
-    def build(self, P: np.ndarray, positions: np.ndarray, headings: np.ndarray, heard: np.ndarray) -> dict[str, np.ndarray]:
+    def build(self, P: np.ndarray, positions: np.ndarray, headings: np.ndarray, heard: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """`heard` [i, j]: AUV i heard AUV j this step; only those appear on i's cooperation map
-        (an AUV knows where the others are from their messages)."""
+        (an AUV knows where the others are from their messages). `table`: fusion's heard_table of
+        the heard others (padded with i itself), if the caller has it."""
         n = len(positions)
         xy = positions[:, :2]
         position = gaussian_bumps(xy, self.centres_x, self.centres_y, self.position_sigma)
         # Bumps only for the heard AUVs (a padded table, (N, K)), zeroed where they do not show.
-        others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None])
+        others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None]) if table is None else table
         rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
         shows = real & (np.abs(rel) <= self.half * min(self.cell_size)).all(axis=-1)
         bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
@@ -86,6 +87,12 @@ class ObservationBuilder:
             "heading": heading,
             "ego": self.egocentric(P, xy, headings, rel, real),
         }
+
+    def _inside_maps(self, n: int) -> np.ndarray:
+        """1 inside the region, 0 on the frame, for n framed maps end to end (built once per n)."""
+        if len(self._framed_inside) != n * self._frame[0] * self._frame[1]:
+            self._framed_inside = np.tile(self._framed_inside[: self._frame[0] * self._frame[1]], n)
+        return self._framed_inside
 
     def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
         """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0
@@ -105,12 +112,13 @@ class ObservationBuilder:
         np.floor(at, out=at)
         np.maximum(at, -1.0, out=at)  # outside the region: onto the frame
         np.minimum(at, self._index_high[:, None, None, None, None, None], out=at)
-        local = (at[1] * cols + at[0]).reshape(n, -1).astype(np.intp) + (cols + 1)  # index into one framed map
+        # index into the N framed maps, laid end to end (whole numbers: exact in floats)
+        base = (np.arange(n) * (rows * cols) + (cols + 1)).astype(float)[:, None, None, None, None]
+        flat = (at[1] * cols + (at[0] + base)).reshape(n, -1).astype(np.intp)
         framed = np.zeros((2, n, rows, cols))
         inner = P.reshape(n, self.ny, self.nx)
         framed[0, :, 1:-1, 1:-1] = 4.0 * inner * (1.0 - inner)
         framed[1, :, 1:-1, 1:-1] = (inner >= self.p_minus) & (inner <= self.p_plus)
-        flat = local + (np.arange(n) * (rows * cols))[:, None]
         framed = framed.reshape(2, -1)
         blocks = (n, k, s, s)
         out = np.empty((n, 4, s, s), dtype=np.float32)
@@ -120,7 +128,7 @@ class ObservationBuilder:
         else:  # np.mean adds 8 or more in a tree: take the mean the same way
             out[:, 0] = np.ascontiguousarray(uncertainty.reshape(n, k, s * s).transpose(0, 2, 1)).mean(-1).reshape(n, s, s)
         out[:, 1] = np.take(framed[1], flat).reshape(blocks).max(axis=1)
-        out[:, 2] = np.take(self._framed_inside, local).reshape(blocks).sum(axis=1) / k
+        out[:, 2] = np.take(self._inside_maps(n), flat).reshape(blocks).sum(axis=1) / k
         c, si = c[:, None], si[:, None]
         ahead = rel[..., 0] * c + rel[..., 1] * si  # [i, k]: the heard AUV's place in i's frame
         left = -rel[..., 0] * si + rel[..., 1] * c

@@ -166,7 +166,7 @@ class CooperativeSearch(base.Task):
         return 1.0 if self.truncated else None
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
-        return self.observer.build(self.P, physics.auv_positions(), physics.auv_headings(), self.heard)
+        return self.observer.build(self.P, physics.auv_positions(), physics.auv_headings(), self.heard, self.belief.heard_others)
 
     def action_spec(self, physics) -> specs.BoundedArray:
         theta = self.scenario.team.max_turn

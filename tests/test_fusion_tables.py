@@ -3,7 +3,8 @@ the same bits, in both modes, with losses, dropouts and saturated maps."""
 import numpy as np
 import pytest
 
-from acsla.fusion import NEVER, TeamBelief, consensus_weights, heard_table
+import acsla.fusion as F
+from acsla.fusion import NEVER, TeamBelief, consensus_weights, heard_sum, heard_table
 
 
 class DenseTeam:
@@ -96,3 +97,19 @@ def test_link_tables_match_the_dense_formulas_bit_for_bit(mode, n):
         if mode == "exact_once":
             assert np.array_equal(fast.evidence, slow.evidence) and np.array_equal(fast.evidence_step, slow.evidence_step)
     assert np.abs(fast.L).max() == l_max  # some cells saturated on the way
+
+
+@pytest.mark.parametrize("n", [1, 3, 8, 9, 16, 32])
+def test_heard_sum_dense_and_sparse_paths_agree_with_the_pairwise_sum(n, monkeypatch):
+    rng = np.random.default_rng(n)
+    for _ in range(10):
+        q = np.where(rng.random((n, 50)) < 0.3, rng.normal(0.0, 2.0, (n, 50)), 0.0)
+        heard = rng.random((n, n)) < rng.random()
+        np.fill_diagonal(heard, True)
+        slow = np.zeros((n, 50))
+        for j in range(n):
+            slow = slow + np.where(heard[:, j, None], q[j], 0.0)
+        assert np.array_equal(heard_sum(heard, q), slow)
+        monkeypatch.setattr(F, "DENSE_SUM_UP_TO", 0)  # the sparse path at every size
+        assert np.array_equal(heard_sum(heard, q), slow)
+        monkeypatch.setattr(F, "DENSE_SUM_UP_TO", 8)
