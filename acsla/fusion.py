@@ -62,6 +62,12 @@ def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, n
     return np.where(real, order, pad), real
 
 
+def _clamp(L: np.ndarray, l_max: float) -> np.ndarray:
+    """np.clip(L, -l_max, l_max), in place, without np.clip's overhead (the same values)."""
+    np.maximum(L, -l_max, out=L)
+    return np.minimum(L, l_max, out=L)
+
+
 def heard_sum(heard: np.ndarray, q: np.ndarray) -> np.ndarray:
     """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there). Larger ones:
     over the nonzero increments only, (links x looks) work instead of (N x N x cells), added in
@@ -121,7 +127,7 @@ class TeamBelief:
             # padded slot is i itself, whose difference is 0
             differ = their_stamps != self.stamp[:, None, :]
             L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
-        self.L = np.clip(L, -self.l_max, self.l_max)
+        self.L = _clamp(L, self.l_max)
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         n, own = self.n, self._own
@@ -148,4 +154,4 @@ class TeamBelief:
         change = np.zeros((n, int(rank[:, -1].max()) + 1, self.c))
         change[holder, rank[holder, origin]] = new - held
         fresh = change.sum(axis=1)  # in slot order, as the dense sum over originators
-        self.L = np.clip(self.L + fresh, -self.l_max, self.l_max)
+        self.L = _clamp(self.L + fresh, self.l_max)
