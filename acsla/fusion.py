@@ -29,7 +29,7 @@ from acsla.grid import pair_distances
 
 MODES = ("consensus", "exact_once")
 NEVER = -1  # time stamp of a cell nobody has observed
-DENSE_SUM_UP_TO = 8  # team sizes up to which heard_sum uses the dense product
+DENSE_SUM_UP_TO = 8  # team sizes up to which the dense formulas (N x N x cells) are the faster
 
 
 def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator, distances: np.ndarray | None = None) -> np.ndarray:
@@ -114,6 +114,8 @@ class TeamBelief:
         their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
             self._consensus(q, heard, others, their_stamps)
+        elif self.n <= DENSE_SUM_UP_TO:  # small teams: whole arrays beat the bookkeeping
+            self._exact_once_dense(q, observed, heard, step)
         else:
             self._exact_once(q, observed, heard, step)
         # Rule 2: the newest stamp among the neighbours that took part (a padded slot is i itself)
@@ -128,6 +130,19 @@ class TeamBelief:
             differ = their_stamps != self.stamp[:, None, :]
             L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
         self.L = _clamp(L, self.l_max)
+
+    def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
+        """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step."""
+        own = self._own
+        sensed = observed.any(axis=1)
+        held = self.evidence.copy()
+        self.evidence[own, own] += q
+        self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
+        offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
+        source = offered.argmax(axis=1)  # [i, o]
+        self.evidence = self.evidence[source, own[None, :]]
+        self.evidence_step = self.evidence_step[source, own[None, :]]
+        self.L = _clamp(self.L + (self.evidence - held).sum(axis=1), self.l_max)
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         n, own = self.n, self._own

@@ -76,9 +76,11 @@ def test_heard_table_lists_each_row_in_ascending_order():
             assert (table[i][~real[i]] == -1).all()
 
 
+@pytest.mark.parametrize("dense_up_to", [8, 0])  # as shipped; the link paths at every size
 @pytest.mark.parametrize("mode", ["consensus", "exact_once"])
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 8, 12])
-def test_link_tables_match_the_dense_formulas_bit_for_bit(mode, n):
+def test_link_tables_match_the_dense_formulas_bit_for_bit(mode, n, dense_up_to, monkeypatch):
+    monkeypatch.setattr(F, "DENSE_SUM_UP_TO", dense_up_to)
     rng = np.random.default_rng(n)
     c, l_max = 40, 6.0
     fast, slow = TeamBelief(n, c, mode, l_max, 0.3), DenseTeam(n, c, mode, l_max, 0.3)
