@@ -172,6 +172,7 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     out(f"physics reference: world step {rw * 1e3:.3f} ms   env step {re_ * 1e3:.3f} ms   search layer {(re_ - rw) * 1e3:.3f} ms per step")
     out(f"env step reference/{name}: {re_ / e:.2f}x   env/world ratio ({name}): {e / w:.2f}")
     figures = {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "reference_env_ms": re_ * 1e3, "speedup": re_ / e}
+    figures.update(bench_search(scenario, steps, repeats, seed, out))
     if table_episodes > 0:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
@@ -213,6 +214,50 @@ def bench_scaling(scenario: Scenario, team_sizes: list[int], regions: list[float
             rows.append({"auvs": n, "region": region, "cells": sized.region.num_cells, "env_ms": ms, "per_auv_ms": ms / n})
             out(f"{n:>5} {region:>9g} {sized.region.num_cells:>6} {ms:>12.3f} {ms / n:>16.3f}")
     return rows
+
+
+SEARCH_PARTS = {"belief": "_sense", "fusion": "_fuse", "metrics": "_score", "reward": "_rewards", "observation": "get_observation"}  # part -> CooperativeSearch method
+
+
+def bench_search(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int = 0, out=print) -> dict[str, float]:
+    """The search layer's cost per decision step split by part (ms), timed inside the env while it
+    flies random heading changes: each part's median step (a shared machine's interruptions fall
+    in the tails), the least of `repeats` runs. The parts are the task's own methods."""
+    from acsla.task import make_env
+
+    env = make_env(scenario, seed=seed)
+    task = env.task
+    spent: dict[str, float] = {}
+
+    def timed(name: str, method: Callable) -> Callable:
+        def run(*args, **kwargs):
+            start = time.perf_counter()
+            result = method(*args, **kwargs)
+            spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
+            return result
+
+        return run
+
+    for name, method in SEARCH_PARTS.items():
+        setattr(task, method, timed(name, getattr(task, method)))  # on the instance: the class is untouched
+    rng = np.random.default_rng(seed)
+    turn = scenario.team.max_turn
+    commands = rng.uniform(-turn, turn, size=(steps, scenario.team.num_auvs))
+    best = {name: float("inf") for name in SEARCH_PARTS}
+    for _ in range(repeats):
+        env.reset()
+        rows = []
+        for command in commands:
+            spent.clear()
+            last = env.step(command).last()
+            rows.append([spent.get(name, 0.0) for name in SEARCH_PARTS])
+            if last:
+                env.reset()
+        for name, ms in zip(SEARCH_PARTS, np.median(np.array(rows), axis=0) * 1e3):
+            best[name] = min(best[name], float(ms))
+    best["total"] = sum(best.values())
+    out(f"search layer by part, ms per step ({scenario.team.num_auvs} AUVs, {scenario.region.cells[0]}x{scenario.region.cells[1]} cells, fusion {scenario.fusion.mode}): " + "  ".join(f"{name} {ms:.3f}" for name, ms in best.items()))
+    return best
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 50, threads: int = 2, out=print) -> dict[str, float]:

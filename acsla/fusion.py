@@ -15,6 +15,10 @@ Two modes, chosen by the scenario's `fusion.mode`:
 Both keep per-cell time stamps (Rules 1-2). Messages are lost with probability `link_loss` each
 (per directed link and step); inactive (dropped-out) AUVs neither send nor receive. All arrays are
 (AUVs, cells).
+
+Cost: the work per step goes over heard links only, (links x cells), never (N x N x cells): each
+AUV's heard AUVs sit in a padded table (`heard_table`), and sums over them run in ascending AUV
+order, the order of the dense formulas (so the results are the same bits).
 """
 from __future__ import annotations
 
@@ -25,11 +29,14 @@ from acsla.grid import pair_distances
 
 MODES = ("consensus", "exact_once")
 NEVER = -1  # time stamp of a cell nobody has observed
+DENSE_SUM_UP_TO = 8  # team sizes up to which the dense formulas (N x N x cells) are the faster
 
 
-def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator) -> np.ndarray:
-    """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included)."""
-    heard = (pair_distances(positions) <= radius) & active[:, None] & active[None, :]
+def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_loss: float, rng: np.random.Generator, distances: np.ndarray | None = None) -> np.ndarray:
+    """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included).
+    `distances`: pair_distances(positions) if the caller has them already."""
+    d = pair_distances(positions) if distances is None else distances
+    heard = (d <= radius) & active[:, None] & active[None, :]
     if link_loss > 0:
         heard &= rng.random(heard.shape) >= link_loss
     np.fill_diagonal(heard, True)
@@ -45,6 +52,35 @@ def consensus_weights(heard: np.ndarray) -> np.ndarray:
     return w
 
 
+def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, K) the AUVs each row of `heard` marks, in ascending order, padded with `pad` (per row or
+    one index) up to K, the largest row count; and (N, K) bool, which slots are real."""
+    count = heard.sum(axis=1)
+    k = int(count.max()) if count.size else 0
+    order = np.argsort(~heard, axis=1, kind="stable")[:, :k]
+    real = np.arange(k) < count[:, None]
+    return np.where(real, order, pad), real
+
+
+def _clamp(L: np.ndarray, l_max: float) -> np.ndarray:
+    """np.clip(L, -l_max, l_max), in place, without np.clip's overhead (the same values)."""
+    np.maximum(L, -l_max, out=L)
+    return np.minimum(L, l_max, out=L)
+
+
+def heard_sum(heard: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there). Larger ones:
+    over the nonzero increments only, (links x looks) work instead of (N x N x cells), added in
+    ascending j, as BLAS adds them for N <= 8."""
+    n, c = q.shape
+    if n <= DENSE_SUM_UP_TO:
+        return heard.astype(float) @ q
+    j, cell = np.nonzero(q)  # by originator j
+    value = q[j, cell]
+    look, i = np.nonzero(heard[:, j].T)  # every (look, listener), by look: ascending j per target
+    return np.bincount(i * c + cell[look], value[look], minlength=n * c).reshape(n, c)
+
+
 class TeamBelief:
     """The maps and time stamps of one team, updated once per decision step."""
 
@@ -55,11 +91,13 @@ class TeamBelief:
         self.mode = mode
         self.l_max = l_max
         self.prior = prior_log_odds
+        self._own = np.arange(num_auvs)
         self.reset()
 
     def reset(self) -> None:
         self.L = np.full((self.n, self.c), self.prior)
         self.stamp = np.full((self.n, self.c), NEVER, dtype=np.int64)
+        self.heard_others = heard_table(np.zeros((self.n, self.n), dtype=bool), self._own[:, None])
         if self.mode == "exact_once":
             self.evidence = np.zeros((self.n, self.n, self.c))  # [holder, originator, cell]
             self.evidence_step = np.full((self.n, self.n), NEVER, dtype=np.int64)
@@ -71,33 +109,64 @@ class TeamBelief:
     def update(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """One step: own observations (Rule 1), then one round of sharing with who was heard."""
         self.stamp[observed] = step  # Rule 1
+        # The heard others of each AUV, padded with itself; the observation layer reuses the table.
+        others, _ = self.heard_others = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])
+        their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
-            self._consensus(q, heard)
+            self._consensus(q, heard, others, their_stamps)
+        elif self.n <= DENSE_SUM_UP_TO:  # small teams: whole arrays beat the bookkeeping
+            self._exact_once_dense(q, observed, heard, step)
         else:
             self._exact_once(q, observed, heard, step)
-        # Rule 2: the newest stamp among the neighbours that took part
-        self.stamp = np.where(heard[:, :, None], self.stamp[None, :, :], NEVER).max(axis=1)
+        # Rule 2: the newest stamp among the neighbours that took part (a padded slot is i itself)
+        if others.shape[1]:
+            self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
 
-    def _consensus(self, q: np.ndarray, heard: np.ndarray) -> None:
-        L = self.L + heard.astype(float) @ q  # formula 13, own increment included (i in N_i)
-        w = consensus_weights(heard)
-        np.fill_diagonal(w, 0.0)
-        differ = self.stamp[:, None, :] != self.stamp[None, :, :]  # Rule 3, on the stamps after Rule 1
-        mixed = L + np.einsum("ij,ijc->ic", w, differ * (L[None, :, :] - L[:, None, :]))  # formula 14
-        self.L = np.clip(mixed, -self.l_max, self.l_max)
+    def _consensus(self, q: np.ndarray, heard: np.ndarray, others: np.ndarray, their_stamps: np.ndarray) -> None:
+        L = self.L + heard_sum(heard, q)  # formula 13, own increment included (i in N_i)
+        if others.shape[1]:
+            # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
+            # padded slot is i itself, whose difference is 0
+            differ = their_stamps != self.stamp[:, None, :]
+            L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
+        self.L = _clamp(L, self.l_max)
 
-    def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
-        own = np.arange(self.n)
+    def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
+        """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step."""
+        own = self._own
         sensed = observed.any(axis=1)
         held = self.evidence.copy()
-        self.evidence[own, own] += q  # the unclamped running sums only de-duplicate ...
+        self.evidence[own, own] += q
         self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
-        # For every (holder i, originator o): the heard neighbour holding o's newest sum.
         offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
         source = offered.argmax(axis=1)  # [i, o]
         self.evidence = self.evidence[source, own[None, :]]
         self.evidence_step = self.evidence_step[source, own[None, :]]
-        # ... the map takes only what is new to it, and is clamped as state (SPEC §3), so a
-        # saturated belief can still be revised by contrary evidence.
-        fresh = (self.evidence - held).sum(axis=1)
-        self.L = np.clip(self.L + fresh, -self.l_max, self.l_max)
+        self.L = _clamp(self.L + (self.evidence - held).sum(axis=1), self.l_max)
+
+    def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
+        n, own = self.n, self._own
+        sensed = observed.any(axis=1)
+        self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
+        # For every (holder i, originator o): the heard neighbour holding o's newest sum.
+        offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
+        source = offered.argmax(axis=1)  # [i, o]
+        self.evidence_step = self.evidence_step[source, own[None, :]]
+        # Only the sums that change: taken from a neighbour, or an originator's own that grew. The
+        # unclamped running sums only de-duplicate ...
+        holder, origin = np.nonzero((source != own[:, None]) | np.eye(n, dtype=bool))  # by holder, then originator
+        src = source[holder, origin]
+        held = self.evidence[holder, origin]
+        new = self.evidence[src, origin]
+        grew = src == origin  # the originator's own sum, which takes this step's increments
+        new[grew] += q[origin[grew]]
+        self.evidence[holder, origin] = new
+        # ... the map takes only what is new to it (summed over originators in ascending order), and
+        # is clamped as state (SPEC §3), so a saturated belief can still be revised by contrary evidence.
+        changed = np.zeros((n, n), dtype=bool)
+        changed[holder, origin] = True
+        rank = np.cumsum(changed, axis=1) - 1  # slot of each changed sum in its holder's row
+        change = np.zeros((n, int(rank[:, -1].max()) + 1, self.c))
+        change[holder, rank[holder, origin]] = new - held
+        fresh = change.sum(axis=1)  # in slot order, as the dense sum over originators
+        self.L = _clamp(self.L + fresh, self.l_max)
