@@ -25,11 +25,11 @@ from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
-from acsla.learning.ddpg import DDPGPolicy, make_actor_critic, make_loss, noise_at, optimizers
+from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
-from acsla.learning.teacher import Labeller, cloning_error, cloning_term, pretrain
+from acsla.learning.teacher import Labeller, cloning_error, pretrain
 from acsla.torchrl_env import make_torchrl_env
 
 
@@ -48,6 +48,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     teacher = cfg.teacher
+    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, cfg.ddpg, teacher)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -67,26 +68,9 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
         (no replayed batch) the actor only clones: its critic has not learned anything yet."""
         nonlocal updates
-        parts = [b for b in (batch, shown) if b is not None]
-        both = torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0]
-        losses = loss(both)
-        total = losses["loss_value"] + (losses["loss_actor"] if batch is not None else 0.0)  # one backward for both
-        if cfg.ddpg.saturation_penalty > 0:
-            total = total + cfg.ddpg.saturation_penalty * actor.pre_activation(**agent_observations(both, ("observation",))).pow(2).mean()
-        weight = teacher.weight_at(step)
-        cloning = cloning_term(actor, parts) if weight > 0 else None
-        if cloning is not None:
-            total = total + weight * cloning
-        actor_opt.zero_grad()
-        critic_opt.zero_grad()
-        total.backward()
-        for opt in (actor_opt, critic_opt):  # apart: a large critic gradient must not shrink the actor's
-            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
-        actor_opt.step()
-        critic_opt.step()
-        target.step()
+        losses = gradient_step(batch, shown, teacher.weight_at(step))
         updates += 1
-        return {"loss": total.detach(), "loss_actor": losses["loss_actor"].detach(), "loss_value": losses["loss_value"].detach()}
+        return losses
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="ddpg")

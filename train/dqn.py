@@ -26,11 +26,11 @@ from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
-from acsla.learning.dqn import DQNPolicy, epsilon_at, make_loss, make_qnet
+from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
-from acsla.learning.teacher import Labeller, agreement, pretrain, supervised_term
+from acsla.learning.teacher import Labeller, agreement, pretrain
 from acsla.torchrl_env import make_torchrl_env
 
 
@@ -49,6 +49,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     teacher = cfg.teacher
+    gradient_step = GradientStep(loss, target, optimizer, qnet, teacher)
     experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -65,19 +66,9 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         """One gradient step: the TD loss on the replayed batch and the teacher's `shown` batch,
         plus the supervised term on whatever carries the teacher's labels."""
         nonlocal updates
-        parts = [b for b in (batch, shown) if b is not None]
-        value = loss(torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0])["loss"]
-        weight = teacher.weight_at(step)
-        imitation = supervised_term(qnet, parts, teacher.loss, teacher.margin) if weight > 0 else None
-        if imitation is not None:
-            value = value + weight * imitation
-        optimizer.zero_grad()
-        value.backward()
-        torch.nn.utils.clip_grad_norm_(loss.parameters(), 10.0)
-        optimizer.step()
-        target.step()
+        value = gradient_step(batch, shown, teacher.weight_at(step))
         updates += 1
-        return value.detach()
+        return value
 
     if resume:
         state = load_checkpoint(checkpoint, algorithm="dqn")

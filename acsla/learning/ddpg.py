@@ -8,9 +8,11 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
-from acsla.learning.config import DDPGSettings, NetSettings
+from acsla.learning.config import DDPGSettings, NetSettings, TeacherSettings
 from acsla.learning.dqn import net_config
 from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes
+from acsla.learning.sasf import agent_observations
+from acsla.learning.teacher import LastOutput, cloning_loss, joined, labelled_rows
 
 
 def make_actor_critic(shapes: InputShapes, net: NetSettings) -> tuple[Actor, Critic]:
@@ -30,6 +32,50 @@ def optimizers(loss: DDPGLoss, cfg: DDPGSettings) -> tuple[torch.optim.Adam, tor
     """Actor and critic optimisers; one backward of the summed losses feeds both (the actor loss
     sees the critic detached)."""
     return torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.actor_lr), torch.optim.Adam(loss.value_network_params.values(True, True), lr=cfg.critic_lr)
+
+
+class GradientStep:
+    """One gradient update of actor and critic (train/ddpg.py's, and what `acsla bench train`
+    times) on the replayed batch and the teacher's shown batch joined: the critic's TD loss, the
+    actor's loss (not while pretraining, `batch` None: the critic has not learned anything yet),
+    the saturation penalty on the actor's pre-tanh output and `weight` x the cloning term on the
+    rows that carry the teacher's labels. The actor runs once over the joined batch (inside
+    DDPGLoss.loss_actor, or here while pretraining) and the penalty and the cloning term read
+    that pass. One backward for all; gradients clipped to norm 10 for actor and critic apart (a
+    large critic gradient must not shrink the actor's), then the soft target update."""
+
+    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, cfg: DDPGSettings, teacher: TeacherSettings):
+        self.loss, self.target, self.optimizers, self.actor = loss, target, (actor_opt, critic_opt), actor
+        self.saturation_penalty = cfg.saturation_penalty
+        self.pre = LastOutput(actor.head)  # the actor's pre-tanh output, as loss_actor computed it
+
+    def __call__(self, batch, shown, weight: float) -> dict[str, torch.Tensor]:
+        parts = [b for b in (batch, shown) if b is not None]
+        both = joined(parts)
+        loss_value, _ = self.loss.loss_value(both)
+        total, out = loss_value, {"loss_value": loss_value.detach()}
+        if batch is not None:
+            loss_actor, _ = self.loss.loss_actor(both)
+            total = total + loss_actor
+            out["loss_actor"] = loss_actor.detach()
+        else:
+            self.actor.pre_activation(**agent_observations(both, ("observation",)))
+        pre = self.pre.take()
+        if self.saturation_penalty > 0:
+            total = total + self.saturation_penalty * pre.pow(2).mean()
+        labelled = labelled_rows(parts) if weight > 0 else None
+        if labelled is not None:
+            rows, expert = labelled
+            total = total + weight * cloning_loss(torch.tanh(pre[rows]), expert)
+        for opt in self.optimizers:
+            opt.zero_grad()
+        total.backward()
+        for opt in self.optimizers:
+            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
+        for opt in self.optimizers:
+            opt.step()
+        self.target.step()
+        return {"loss": total.detach(), **out}
 
 
 def noise_at(step: int, cfg: DDPGSettings) -> float:

@@ -9,8 +9,9 @@ from torchrl.data import Categorical
 from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
-from acsla.learning.config import DQNSettings, NetSettings
+from acsla.learning.config import DQNSettings, NetSettings, TeacherSettings
 from acsla.learning.networks import OBS_KEYS, DuelingQNet, InputShapes, NetConfig
+from acsla.learning.teacher import LastOutput, imitation_loss, joined, labelled_rows
 
 
 def net_config(net: NetSettings) -> NetConfig:
@@ -44,6 +45,32 @@ def make_loss(qnet: DuelingQNet, num_actions: int, cfg: DQNSettings) -> tuple[DQ
     loss = DQNLoss(actor, double_dqn=cfg.double, delay_value=True, action_space="categorical")
     loss.make_value_estimator(gamma=cfg.gamma)
     return loss, TargetReset(loss, cfg.target_update)
+
+
+class GradientStep:
+    """One gradient update of the Q-network (train/dqn.py's, and what `acsla bench train` times):
+    the TD loss on the replayed batch and the teacher's shown batch joined, plus `weight` x the
+    supervised term on the rows that carry the teacher's labels, whose Q-values come from the TD
+    loss's own pass over the joined batch; gradients clipped to norm 10, then the target schedule."""
+
+    def __init__(self, loss: DQNLoss, target: TargetReset, optimizer: torch.optim.Optimizer, qnet: DuelingQNet, teacher: TeacherSettings):
+        self.loss, self.target, self.optimizer, self.teacher = loss, target, optimizer, teacher
+        self.q = LastOutput(qnet)  # Q(s, .) of the joined batch, as DQNLoss computed it
+
+    def __call__(self, batch, shown, weight: float) -> torch.Tensor:
+        parts = [b for b in (batch, shown) if b is not None]
+        value = self.loss(joined(parts))["loss"]
+        q = self.q.take()
+        labelled = labelled_rows(parts) if weight > 0 else None
+        if labelled is not None:
+            rows, expert = labelled
+            value = value + weight * imitation_loss(self.teacher.loss, q[rows], expert, self.teacher.margin)
+        self.optimizer.zero_grad()
+        value.backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), 10.0)
+        self.optimizer.step()
+        self.target.step()
+        return value.detach()
 
 
 def epsilon_at(step: int, cfg: DQNSettings) -> float:

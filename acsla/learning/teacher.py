@@ -123,30 +123,57 @@ def imitation_loss(kind: str, q: torch.Tensor, expert: torch.Tensor, margin: flo
     return torch.nn.functional.cross_entropy(q.reshape(expert.numel(), -1), expert.reshape(-1))
 
 
-def _labelled(parts: list):
-    """The observations and labels of every batch in `parts` that carries the teacher's labels
-    ("expert": demonstrations always, replayed RL transitions under teacher.dagger), or None."""
-    taught = [p.select("observation", "expert") for p in parts if "expert" in p.keys()]
-    if not taught:
+def joined(parts: list):
+    """An update's batch: its parts (the replayed batch, the teacher's shown batch) in one
+    TensorDict, rows in the order of `parts`."""
+    return torch.cat([p.exclude("expert") for p in parts]) if len(parts) > 1 else parts[0]
+
+
+def labelled_rows(parts: list) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Which rows of `joined(parts)` carry the teacher's labels ("expert": demonstrations always,
+    replayed RL transitions under teacher.dagger) and those labels; None if no part does. The
+    supervised terms read the networks' outputs on these rows off the pass the TD loss already
+    made over the joined batch, instead of running the network on them a second time."""
+    rows, labels, start = [], [], 0
+    for p in parts:
+        n = p.batch_size[0]
+        if "expert" in p.keys():
+            rows.append(torch.arange(start, start + n))
+            labels.append(p.get("expert"))
+        start += n
+    if not rows:
         return None
-    return torch.cat(taught) if len(taught) > 1 else taught[0]
+    return torch.cat(rows), torch.cat(labels)
 
 
-def supervised_term(qnet, parts: list, kind: str, margin: float) -> torch.Tensor | None:
-    """DQN's imitation loss over the labelled batches in `parts`; None if none is."""
-    both = _labelled(parts)
-    if both is None:
-        return None
-    return imitation_loss(kind, qnet(**agent_observations(both, ("observation",))), both.get("expert"), margin)
-
-
-def cloning_term(actor, parts: list) -> torch.Tensor | None:
+def cloning_loss(action: torch.Tensor, expert: torch.Tensor) -> torch.Tensor:
     """DDPG's supervised term: the mean squared distance between the actor's action and the
-    teacher's (both turn / θ_max in [-1, 1]) over the labelled batches in `parts`; None if none is."""
-    both = _labelled(parts)
-    if both is None:
-        return None
-    return (actor(**agent_observations(both, ("observation",))) - both.get("expert")).pow(2).mean()
+    teacher's (both turn / θ_max in [-1, 1])."""
+    return (action - expert).pow(2).mean()
+
+
+class LastOutput:
+    """The output of a module's most recent forward pass that built an autograd graph. TorchRL's
+    losses compute the batch's Q-values (DQNLoss) and the actor's actions (DDPGLoss.loss_actor)
+    with their graphs but return only the losses; the supervised terms take them from here
+    rather than running the network over the same observations again (which cost a whole forward
+    and backward pass per update: measured in `acsla bench train`). Passes under no_grad (acting,
+    target networks, evaluation) are not kept."""
+
+    def __init__(self, module: torch.nn.Module):
+        self.value: torch.Tensor | None = None
+        module.register_forward_hook(self._keep)
+
+    def _keep(self, module, args, output: torch.Tensor) -> None:
+        if output.requires_grad:
+            self.value = output
+
+    def take(self) -> torch.Tensor:
+        """The kept output (then forgotten, so that its graph can be freed)."""
+        value, self.value = self.value, None
+        if value is None:
+            raise RuntimeError("LastOutput: the module made no forward pass with a graph since the last take()")
+        return value
 
 
 class Labeller:
