@@ -132,48 +132,116 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     return {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "table_wall_s": wall, "table_projected_min": projected / 60}
 
 
-def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 50, threads: int = 2, out=print) -> dict[str, float]:
-    """TorchRL env frames/s for several batch sizes (scenarios inside one env, stepped on
-    `threads` threads) and DQN gradient updates/s; ends with the speed-up of the largest batch
-    over the smallest."""
+def _frames_round(env, steps: int, generator) -> float:
+    """Env frames/s (scenario steps per second) over `steps` batched steps of random actions."""
     import torch
 
-    from acsla.learning.config import DQNSettings, NetSettings
-    from acsla.learning.dqn import make_loss, make_qnet
+    td = env.reset()
+    b = env.batch_size[0]
+    start = time.perf_counter()
+    for _ in range(steps):
+        if env.actions == "discrete":
+            td.set(("agents", "action"), torch.randint(0, env.num_actions, (b, env.num_auvs), generator=generator))
+        else:
+            td.set(("agents", "action"), torch.rand((b, env.num_auvs, 1), generator=generator) * 2 - 1)
+        _, td = env.step_and_maybe_reset(td)
+    return b * steps / (time.perf_counter() - start)
+
+
+def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_steps: int) -> dict[str, float]:
+    """Gradient updates/s of one learner as its demo config trains it (train/demo.yaml for the DQN,
+    train/ddpg_teacher.yaml for the DDPG: the demo's network, batch, n-step and teacher terms):
+    the GradientStep the training script calls, on `batch` transitions sampled from the replay
+    plus `teacher.batch` from the demonstrations (an RL update), and on `batch` demonstrations
+    alone (a pretraining update). Both buffers hold `demonstration_steps` steps of the greedy
+    planner's demonstrations (the replay with the teacher's labels only under teacher.dagger)."""
+    import torch
+
+    from acsla import paths
+    from acsla.learning import ddpg, dqn
+    from acsla.learning.common import Experience
+    from acsla.learning.config import DDPGConfig, DQNConfig, load_config
     from acsla.learning.networks import InputShapes
-    from acsla.learning.sasf import agent_transitions
+    from acsla.learning.sasf import SASFActors
+    from acsla.learning.teacher import Teacher, demonstrate
+    from acsla.torchrl_env import make_torchrl_env
+
+    if algorithm == "dqn":
+        cfg = load_config(DQNConfig, paths.ROOT / "train" / "demo.yaml")
+        settings = cfg.dqn
+    else:
+        cfg = load_config(DDPGConfig, paths.ROOT / "train" / "ddpg_teacher.yaml")
+        settings = cfg.ddpg
+    teacher = cfg.teacher
+    torch.manual_seed(cfg.seed)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete" if algorithm == "dqn" else "continuous", num_actions=cfg.env.num_actions, **cfg.env.overrides)
+    shapes = InputShapes.of(env.tasks[0])
+    if algorithm == "dqn":
+        net = dqn.make_qnet(shapes, cfg.env.num_actions, cfg.net)
+        actors = SASFActors(net, cfg.sasf.learner)
+        loss, target = dqn.make_loss(net, cfg.env.num_actions, settings)
+        step = dqn.GradientStep(loss, target, torch.optim.Adam(loss.parameters(), lr=settings.lr), net, teacher)
+    else:
+        net, critic = ddpg.make_actor_critic(shapes, cfg.net)
+        actors = SASFActors(net, cfg.sasf.learner)
+        loss, target = ddpg.make_loss(net, critic, settings)
+        step = ddpg.GradientStep(loss, target, *ddpg.optimizers(loss, settings), net, settings, teacher)
+    shown, _ = demonstrate(env, Teacher(teacher.policy, env, cfg.seed), demonstration_steps, settings.n_step, settings.gamma, cfg.seed)
+    experience = Experience(cfg.seed, settings.buffer, settings.batch, actors, demonstrations=len(shown))
+    experience.demonstrations.extend(shown)
+    experience.replay.extend(shown if teacher.dagger else shown.exclude("expert"))
+    weight = teacher.weight_at(0)
+    rounds = {
+        "rl": lambda: step(experience.replay.sample(), experience.shown(teacher.batch), weight),
+        "pretrain": lambda: step(None, experience.demonstrations.sample(settings.batch), weight),
+    }
+
+    def timed(update) -> Callable[[], float]:
+        def run() -> float:
+            start = time.perf_counter()
+            for _ in range(updates):
+                update()
+            return updates / (time.perf_counter() - start)
+        return run
+
+    for update in rounds.values():  # warm-up: the first passes allocate
+        update()
+    worst = _interleaved({name: (lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()}, repeats)
+    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / t for name, t in worst.items()}}
+
+
+def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, threads: int = 2, repeats: int = 3,
+                demonstration_steps: int = 10, out=print) -> dict[str, float]:
+    """TorchRL env frames/s for several batch sizes (scenarios inside one env, stepped on
+    `threads` threads) with the speed-up of the largest batch over the smallest; frames/s at
+    B = 4 on 1 thread and on 2 (best of `repeats` interleaved rounds) and their ratio; and the
+    gradient updates/s of the DQN and the DDPG as their demo configs train them (see
+    _learner_round), measured on one torch thread as the training scripts set it."""
+    import torch
+
     from acsla.torchrl_env import make_torchrl_env
 
     torch.set_num_threads(1)
     figures: dict[str, float] = {}
-    replay = None
+    generator = torch.Generator().manual_seed(0)
     for b in batches:
-        env = make_torchrl_env(scenario, num_envs=b, seed=0, threads=threads)
-        td = env.reset()
-        generator = torch.Generator().manual_seed(0)
-        start = time.perf_counter()
-        for _ in range(steps):
-            td.set(("agents", "action"), torch.randint(0, env.num_actions, (b, env.num_auvs), generator=generator))
-            stepped, td = env.step_and_maybe_reset(td)
-        fps = b * steps / (time.perf_counter() - start)
+        fps = _frames_round(make_torchrl_env(scenario, num_envs=b, seed=0, threads=threads), steps, generator)
         figures[f"frames_per_s_B{b}"] = fps
         out(f"B = {b:2d}: {fps:7.1f} env frames/s ({steps} steps of {b} scenarios, {threads} threads)")
-        replay = agent_transitions(stepped, 0)
-    cfg = DQNSettings()
-    qnet = make_qnet(InputShapes.of(env.tasks[0]), env.num_actions, NetSettings())
-    loss, _ = make_loss(qnet, env.num_actions, cfg)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
-    batch = replay[torch.randint(0, replay.batch_size[0], (cfg.batch,))]
-    start = time.perf_counter()
-    for _ in range(updates):
-        value = loss(batch.clone())["loss"]
-        optimizer.zero_grad()
-        value.backward()
-        optimizer.step()
-    ups = updates / (time.perf_counter() - start)
-    figures["updates_per_s"] = ups
-    out(f"DQN gradient updates: {ups:.1f}/s (batch {cfg.batch}, the paper's network sizes)")
     speedup = figures[f"frames_per_s_B{batches[-1]}"] / figures[f"frames_per_s_B{batches[0]}"]
     figures["speedup"] = speedup
     out(f"B={batches[-1]}/B={batches[0]} frames/s speed-up: {speedup:.2f}")
+
+    envs = {n: make_torchrl_env(scenario, num_envs=4, seed=0, threads=n) for n in (1, 2)}
+    best = _interleaved({n: (lambda e=e: 1.0 / _frames_round(e, steps, generator)) for n, e in envs.items()}, repeats)
+    one, two = 1.0 / best[1], 1.0 / best[2]
+    figures.update({"frames_per_s_B4_1thread": one, "frames_per_s_B4_2threads": two, "threads_ratio": two / one})
+    out(f"B = 4: {one:7.1f} env frames/s on 1 thread, {two:7.1f} on 2 threads: ratio {two / one:.2f} (best of {repeats} rounds of {steps} steps)")
+
+    for algorithm in ("dqn", "ddpg"):
+        measured = _learner_round(algorithm, updates, repeats, demonstration_steps)
+        figures[f"updates_per_s_{algorithm}"] = measured["rl"]
+        figures[f"pretrain_updates_per_s_{algorithm}"] = measured["pretrain"]
+        out(f"{algorithm.upper()} gradient updates (the demo's network, 1 torch thread): {measured['rl']:.1f}/s on {measured['batch']} replayed + {measured['shown']} demonstrations, "
+            f"{measured['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations (best of {repeats} rounds of {updates})")
     return figures

@@ -127,7 +127,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "world":
         bench_world(scenario, steps=args.steps, repeats=args.repeats, seed=seed)
     elif args.what == "train":
-        bench_train(scenario, steps=max(args.steps // 10, 2), threads=args.workers)
+        bench_train(scenario, steps=max(args.steps // 10, 2), threads=args.workers, repeats=args.repeats)
     else:
         if args.table_episodes < 1:
             raise ConfigError("--table-episodes", f"must be >= 1, got {args.table_episodes}")
@@ -259,7 +259,7 @@ def make_parser() -> argparse.ArgumentParser:
     export.set_defaults(func=cmd_export)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16 and gradient updates/s")
+    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 on 1 and 2 threads, and the demo learners' gradient updates/s (DQN, DDPG)")
     _scenario_args(bench)
     bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200)")
     bench.add_argument("--repeats", type=int, default=5, help="rounds; the best is reported (default: 5)")
