@@ -69,12 +69,15 @@ class StateEncoder(nn.Module):
         self.fuse = nn.Sequential(nn.Linear(width, cfg.hidden), nn.ReLU())
 
     def forward(self, belief: torch.Tensor, position: torch.Tensor, cooperation: torch.Tensor, heading: torch.Tensor, ego: torch.Tensor) -> torch.Tensor:
+        # The images enter the conv stacks channels-last (the same values, laid out (N, H, W, C)):
+        # oneDNN's convolutions, above all their backward passes, run faster on that layout than
+        # on NCHW at these few channels (measured in `acsla bench train`).
         lead = belief.shape[:-2]
-        maps = torch.stack([belief, position], dim=-3).reshape(-1, 2, *self.map_shape)
+        maps = torch.stack([belief, position], dim=-1).reshape(-1, *self.map_shape, 2).permute(0, 3, 1, 2)
         coop = cooperation.reshape(-1, 1, *self.coop_shape)
         parts = [self.map_branch(maps), self.coop_branch(coop), heading.reshape(-1, 2)]
         if self.ego_branch is not None:
-            parts.append(self.ego_branch(ego.reshape(-1, *self.ego_shape)))
+            parts.append(self.ego_branch(ego.reshape(-1, *self.ego_shape).contiguous(memory_format=torch.channels_last)))
         return self.fuse(torch.cat(parts, dim=-1)).reshape(*lead, -1)
 
 
