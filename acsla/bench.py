@@ -185,7 +185,7 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
         net, critic = ddpg.make_actor_critic(shapes, cfg.net)
         actors = SASFActors(net, cfg.sasf.learner)
         loss, target = ddpg.make_loss(net, critic, settings)
-        step = ddpg.GradientStep(loss, target, *ddpg.optimizers(loss, settings), net, settings, teacher)
+        step = ddpg.GradientStep(loss, target, *ddpg.optimizers(loss, settings), net, critic, settings, teacher)
     shown, _ = demonstrate(env, Teacher(teacher.policy, env, cfg.seed), demonstration_steps, settings.n_step, settings.gamma, cfg.seed)
     experience = Experience(cfg.seed, settings.buffer, settings.batch, actors, demonstrations=len(shown))
     experience.demonstrations.extend(shown)

@@ -48,7 +48,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, cfg.ddpg, teacher)
+    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)

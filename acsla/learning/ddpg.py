@@ -36,31 +36,38 @@ def optimizers(loss: DDPGLoss, cfg: DDPGSettings) -> tuple[torch.optim.Adam, tor
 
 class GradientStep:
     """One gradient update of actor and critic (train/ddpg.py's, and what `acsla bench train`
-    times) on the replayed batch and the teacher's shown batch joined: the critic's TD loss, the
-    actor's loss (not while pretraining, `batch` None: the critic has not learned anything yet),
-    the saturation penalty on the actor's pre-tanh output and `weight` x the cloning term on the
-    rows that carry the teacher's labels. The actor runs once over the joined batch (inside
-    DDPGLoss.loss_actor, or here while pretraining) and the penalty and the cloning term read
-    that pass. One backward for all; gradients clipped to norm 10 for actor and critic apart (a
+    times) on the replayed batch and the teacher's shown batch joined: the critic's TD loss
+    (DDPGLoss.loss_value), the actor's loss -mean Q(s, π(s)) through the critic held fixed (not
+    while pretraining, `batch` None: the critic has not learned anything yet), the saturation
+    penalty on the actor's pre-tanh output and `weight` x the cloning term on the rows that
+    carry the teacher's labels. The actor runs once over the joined batch for all three, and the
+    actor's loss reads the critic's state features off loss_value's pass (the same observations
+    and weights: DDPGLoss.loss_actor runs the critic's encoder over them again, for the same
+    value). One backward for all; gradients clipped to norm 10 for actor and critic apart (a
     large critic gradient must not shrink the actor's), then the soft target update."""
 
-    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, cfg: DDPGSettings, teacher: TeacherSettings):
-        self.loss, self.target, self.optimizers, self.actor = loss, target, (actor_opt, critic_opt), actor
+    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, critic: Critic, cfg: DDPGSettings, teacher: TeacherSettings):
+        self.loss, self.target, self.optimizers, self.actor, self.critic = loss, target, (actor_opt, critic_opt), actor, critic
         self.saturation_penalty = cfg.saturation_penalty
-        self.pre = LastOutput(actor.head)  # the actor's pre-tanh output, as loss_actor computed it
+        self.features = LastOutput(critic.encoder)  # the critic's state features, as loss_value computed them
+
+    def actor_loss(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """DDPGLoss.loss_actor's value: -mean Q(s, a) of the critic with its weights detached (the
+        actor's loss trains the actor only), from the critic's state features of s."""
+        head = {name: p.detach() for name, p in self.critic.head.named_parameters()}
+        return -torch.func.functional_call(self.critic.head, head, (torch.cat([features.detach(), action], dim=-1),)).squeeze(-1).mean()
 
     def __call__(self, batch, shown, weight: float) -> dict[str, torch.Tensor]:
         parts = [b for b in (batch, shown) if b is not None]
         both = joined(parts)
         loss_value, _ = self.loss.loss_value(both)
+        features = self.features.take()
+        pre = self.actor.pre_activation(**agent_observations(both, ("observation",)))
         total, out = loss_value, {"loss_value": loss_value.detach()}
         if batch is not None:
-            loss_actor, _ = self.loss.loss_actor(both)
+            loss_actor = self.actor_loss(features, torch.tanh(pre))
             total = total + loss_actor
             out["loss_actor"] = loss_actor.detach()
-        else:
-            self.actor.pre_activation(**agent_observations(both, ("observation",)))
-        pre = self.pre.take()
         if self.saturation_penalty > 0:
             total = total + self.saturation_penalty * pre.pow(2).mean()
         labelled = labelled_rows(parts) if weight > 0 else None
