@@ -1,6 +1,6 @@
 # A few minutes of DQN on the small scenario (acsla/scenarios/small.yaml): the configuration of the
-# reward ablation (train/ablate_rewards.py), and of the tests that training beats random search (cut
-# to 600 steps) and that pretraining on demonstrations works.
+# reward ablation (train/ablate_rewards.py), and of the tests that short training from demonstrations
+# beats random search (tests/test_training.py: BEATS_RANDOM) and that pretraining on them works.
 seed: 0
 env:
   scenario: small
