@@ -432,8 +432,8 @@ def test_short_seeded_training_beats_random_search(tmp_path):
     kernels, and thread counts), so the bounds come from the spread over seeds and kernels,
     measured as ratios to random's 17.98 / 26.19 / 5.30 nats (entropy after 50 steps / mean over
     the episode / at the end): seeds 0, 1, 2 with AVX2 kernels 0.57 / 0.69 / 0.70, 0.44 / 0.64 /
-    0.33, 0.50 / 0.64 / 0.43; seed 0 with ATEN_CPU_CAPABILITY=default 0.51 / 0.64 / 0.65; seed 0
-    on 2 threads in the docstring of the commit that set these bounds. Each bound is 4+ standard
+    0.33, 0.50 / 0.64 / 0.43; seed 0 with ATEN_CPU_CAPABILITY=default 0.51 / 0.64 / 0.65, on 2
+    threads 0.48 / 0.69 / 0.80; accuracy 1.0 throughout. The first two bounds are 4+ standard
     deviations above the mean ratio; the final entropy, the noisiest, must only beat random's.
     RL from scratch is not tested this way: 600 steps of it (what this test ran before, ~90 s)
     ended 0.7 to 8.8 nats from seed to seed and CPU to CPU, from far better than random to worse."""
