@@ -431,7 +431,7 @@ def test_short_seeded_training_beats_random_search(tmp_path):
     on the same 8 unseen 100-step episodes. Seeded training is not bit-identical across CPUs (and
     kernels, and thread counts), so the bounds come from the spread over seeds and kernels,
     measured as ratios to random's 17.98 / 26.19 / 5.30 nats (entropy after 50 steps / mean over
-    the episode / at the end): seeds 0, 1, 2 with AVX2 kernels 0.57 / 0.69 / 0.70, 0.44 / 0.64 /
+    the episode / at the end): seeds 0, 1, 2 with AVX2 kernels 0.57 / 0.69 / 0.70, 0.44 / 0.59 /
     0.33, 0.50 / 0.64 / 0.43; seed 0 with ATEN_CPU_CAPABILITY=default 0.51 / 0.64 / 0.65, on 2
     threads 0.48 / 0.69 / 0.80; accuracy 1.0 throughout. The first two bounds are 4+ standard
     deviations above the mean ratio; the final entropy, the noisiest, must only beat random's.
