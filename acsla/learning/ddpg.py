@@ -8,9 +8,11 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
-from acsla.learning.config import DDPGSettings, NetSettings
+from acsla.learning.config import DDPGSettings, NetSettings, TeacherSettings
 from acsla.learning.dqn import net_config
 from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes
+from acsla.learning.sasf import agent_observations
+from acsla.learning.teacher import LastOutput, cloning_loss, joined, labelled_rows
 
 
 def make_actor_critic(shapes: InputShapes, net: NetSettings) -> tuple[Actor, Critic]:
@@ -30,6 +32,57 @@ def optimizers(loss: DDPGLoss, cfg: DDPGSettings) -> tuple[torch.optim.Adam, tor
     """Actor and critic optimisers; one backward of the summed losses feeds both (the actor loss
     sees the critic detached)."""
     return torch.optim.Adam(loss.actor_network_params.values(True, True), lr=cfg.actor_lr), torch.optim.Adam(loss.value_network_params.values(True, True), lr=cfg.critic_lr)
+
+
+class GradientStep:
+    """One gradient update of actor and critic (train/ddpg.py's, and what `acsla bench train`
+    times) on the replayed batch and the teacher's shown batch joined: the critic's TD loss
+    (DDPGLoss.loss_value), the actor's loss -mean Q(s, π(s)) through the critic held fixed (not
+    while pretraining, `batch` None: the critic has not learned anything yet), the saturation
+    penalty on the actor's pre-tanh output and `weight` x the cloning term on the rows that
+    carry the teacher's labels. The actor runs once over the joined batch for all three, and the
+    actor's loss reads the critic's state features off loss_value's pass (the same observations
+    and weights: DDPGLoss.loss_actor runs the critic's encoder over them again, for the same
+    value). One backward for all; gradients clipped to norm 10 for actor and critic apart (a
+    large critic gradient must not shrink the actor's), then the soft target update."""
+
+    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, critic: Critic, cfg: DDPGSettings, teacher: TeacherSettings):
+        self.loss, self.target, self.optimizers, self.actor, self.critic = loss, target, (actor_opt, critic_opt), actor, critic
+        self.saturation_penalty = cfg.saturation_penalty
+        self.features = LastOutput(critic.encoder)  # the critic's state features, as loss_value computed them
+
+    def actor_loss(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """DDPGLoss.loss_actor's value: -mean Q(s, a) of the critic with its weights detached (the
+        actor's loss trains the actor only), from the critic's state features of s."""
+        head = {name: p.detach() for name, p in self.critic.head.named_parameters()}
+        return -torch.func.functional_call(self.critic.head, head, (torch.cat([features.detach(), action], dim=-1),)).squeeze(-1).mean()
+
+    def __call__(self, batch, shown, weight: float) -> dict[str, torch.Tensor]:
+        parts = [b for b in (batch, shown) if b is not None]
+        both = joined(parts)
+        loss_value, _ = self.loss.loss_value(both)
+        features = self.features.take()
+        pre = self.actor.pre_activation(**agent_observations(both, ("observation",)))
+        total, out = loss_value, {"loss_value": loss_value.detach()}
+        if batch is not None:
+            loss_actor = self.actor_loss(features, torch.tanh(pre))
+            total = total + loss_actor
+            out["loss_actor"] = loss_actor.detach()
+        if self.saturation_penalty > 0:
+            total = total + self.saturation_penalty * pre.pow(2).mean()
+        labelled = labelled_rows(parts) if weight > 0 else None
+        if labelled is not None:
+            rows, expert = labelled
+            total = total + weight * cloning_loss(torch.tanh(pre[rows]), expert)
+        for opt in self.optimizers:
+            opt.zero_grad()
+        total.backward()
+        for opt in self.optimizers:
+            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
+        for opt in self.optimizers:
+            opt.step()
+        self.target.step()
+        return {"loss": total.detach(), **out}
 
 
 def noise_at(step: int, cfg: DDPGSettings) -> float:
