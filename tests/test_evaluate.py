@@ -58,7 +58,7 @@ def test_cli_evaluate_team_sizes_and_bad_input(tmp_path, capsys):
     assert (out / "entropy_by_team_size.png").exists()
     assert {r["num_auvs"] for r in read_rows(out / "episodes.csv")} == {3, 5}
     assert main(["evaluate", "--policy", "nosuch", "--out", str(out)]) == 2
-    assert main(["evaluate", "--num-auvs", "9", "--out", str(out)]) == 2
+    assert main(["evaluate", "--num-auvs", "33", "--out", str(out)]) == 2
     assert "num_auvs" in capsys.readouterr().err
 
 
