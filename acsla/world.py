@@ -158,6 +158,7 @@ class WorldPhysics(dm_mujoco.Physics):
         self._quat_index = self.qpos_adr[:, None] + np.arange(3, 7)
         self._yaw_clamped = np.zeros(self.num_auvs, dtype=bool)
         self._yaw_target = np.zeros(self.num_auvs)
+        self._unreleased_steps = 1
         self._servos_on = not (m.opt.disableactuator >> SERVO_GROUP) & 1
         if not self.yaw_split:
             return
@@ -192,13 +193,20 @@ class WorldPhysics(dm_mujoco.Physics):
             if self._yaw_clamped.any():
                 # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, after
                 # each of which a servo is released the moment it would reach its setpoint (the
-                # velocity servo, too, tests its clamp every step).
+                # velocity servo, too, tests its clamp every step); the physics step in which the
+                # last one is released ends in fine steps, the rest of the block runs coarse.
                 m.opt.timestep = self._clamped_timestep
-                for _ in range(CLAMPED_REFINE):
-                    mujoco.mj_step(m, d, 1)
+                left = block * CLAMPED_REFINE
+                while left and self._yaw_clamped.any():
+                    run = min(left, self._unreleased_steps)  # no release test where none can release
+                    mujoco.mj_step(m, d, run)
+                    left -= run
                     self._release_yaw()
+                if left % CLAMPED_REFINE:
+                    mujoco.mj_step(m, d, left % CLAMPED_REFINE)
                 m.opt.timestep = self._timestep
-                block = 1
+                if left >= CLAMPED_REFINE:
+                    mujoco.mj_step(m, d, left // CLAMPED_REFINE)
             else:
                 mujoco.mj_step(m, d, block)
             self._phase = (self._phase + block) % self.control_every
@@ -284,6 +292,7 @@ class WorldPhysics(dm_mujoco.Physics):
         error = self._yaw_target - self._qvel[self.yaw_dof]
         self._yaw_clamped = self.yaw_gain * np.abs(error) >= self.yaw_torque_limit
         self._apply_yaw(np.sign(error))
+        self._unreleased_steps = 1  # the first refined step tests the release
 
     def _release_yaw(self) -> None:
         """Unclamp every servo whose hull would reach (or pass) its setpoint within the next
@@ -292,9 +301,19 @@ class WorldPhysics(dm_mujoco.Physics):
         d = self.data.ptr
         error = self._yaw_target - self._qvel[self.yaw_dof]
         direction = np.sign(error)
-        reach = self._clamped_timestep * np.maximum(self.yaw_torque_limit + direction * d.qfrc_fluid[self.yaw_dof], 0.0) / self.yaw_inertia
+        torque = d.qfrc_fluid[self.yaw_dof]
+        reach = self._clamped_timestep * np.maximum(self.yaw_torque_limit + direction * torque, 0.0) / self.yaw_inertia
         self._yaw_clamped &= (np.abs(error) > reach) & (direction == np.sign(self._ctrl[self.act["yaw"]]))
         self._apply_yaw(direction)
+        # Refined steps none of the clamped servos can finish in, with the fluid torque helping
+        # at most as much as now: they run as one call, with the release tests skipped that
+        # could not have released anything (the same trajectory, fewer Python calls).
+        clamped = self._yaw_clamped
+        if clamped.any():
+            fastest = self._clamped_timestep * (self.yaw_torque_limit[clamped] + np.abs(torque[clamped])) / self.yaw_inertia[clamped]
+            self._unreleased_steps = max(1, int(np.floor(0.8 * np.abs(error[clamped]) / fastest).min()) - 1)
+        else:
+            self._unreleased_steps = CLAMPED_REFINE
 
     def _apply_yaw(self, direction: np.ndarray) -> None:
         clamped = self._yaw_clamped
