@@ -162,8 +162,8 @@ class Sonar:
 # the torque limit where the velocity servo would clamp (world.py _split_yaw_servo), and armature on
 # roll and pitch keeps their light, heavily fluid-damped modes stable under explicit fluid forces.
 # `fine` is `reference` at 5 ms, the converged vehicle the fidelity tests compare with: at 10 ms the
-# reference's light roll mode can go unstable in a diving turn (a hull rolled past 70° in tests),
-# which neither `fine` nor `fast` does. A scenario names a preset (physics.preset); fields it also
+# reference's light roll mode can go unstable in a diving turn (a hull rolled far over), which
+# neither `fine` nor `fast` does. A scenario names a preset (physics.preset); fields it also
 # gives explicitly override the preset's.
 PHYSICS_PRESETS: dict[str, dict[str, Any]] = {
     "reference": {"integrator": "implicitfast", "yaw_servo": "velocity", "timestep": 0.01, "substeps": 100, "control_every": 10, "roll_armature": 0.0, "pitch_armature": 0.0},

@@ -29,13 +29,15 @@ def commands(seed: int) -> np.ndarray:
     return np.random.default_rng(seed).choice([-1.0, -0.5, 0.0, 0.5, 1.0], size=(STEPS, 4)) * theta
 
 
-def fly(world: World, cmds: np.ndarray, dive_at: int | None = None) -> np.ndarray:
+def fly(world: World, cmds: np.ndarray, dive_at: int | None = None, after_step=None) -> np.ndarray:
     """(steps, AUVs, 4): x, y, depth, heading after every decision step; optionally a 1 m dive."""
     track = []
     for k, command in enumerate(cmds):
         if k == dive_at:
             world.autopilot.depth += 1.0
         world.advance(command)
+        if after_step is not None:
+            after_step()
         p = world.physics
         track.append(np.column_stack([p.auv_positions()[:, :2], p.auv_depths(), p.auv_headings()]))
     assert world.physics.warnings() == 0
@@ -49,11 +51,21 @@ def differences(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     return float(position), float(heading), float(depth)
 
 
+def max_roll_deg(world: World) -> float:
+    R = world.physics.auv_orientations()
+    return float(np.degrees(np.abs(np.arctan2(R[:, 2, 1], R[:, 2, 2]))).max())
+
+
 @pytest.mark.parametrize("seed", [0, 3])
 def test_fast_default_flies_the_converged_vehicle_through_turns_and_a_dive(seed):
     cmds = commands(seed)
-    fast = fly(open_water("fast"), cmds, dive_at=40)
-    fine = fly(open_water("fine"), cmds, dive_at=40)
+    worlds = {"fast": open_water("fast"), "fine": open_water("fine")}
+    rolls = {name: [] for name in worlds}
+    tracks = {}
+    for name, world in worlds.items():  # the righting moment keeps the hulls level through the dive
+        tracks[name] = fly(world, cmds, dive_at=40, after_step=lambda w=world, r=rolls[name]: r.append(max_roll_deg(w)))
+    fast, fine = tracks["fast"], tracks["fine"]
+    assert max(rolls["fast"]) < 5.0 and max(rolls["fine"]) < 5.0, {k: max(v) for k, v in rolls.items()}  # measured: 4.0° in both
     assert np.abs(fast[-1, :, 2] - 3.0).max() < 0.1  # the dive happened
     position, heading, depth = differences(fast, fine)
     assert position <= 0.5 and heading <= 2.0 and depth <= 0.1, (position, heading, depth)
