@@ -4,7 +4,8 @@ A decision step asks each AUV for a heading change Δψ (SPEC §1). The autopilo
 nominal heading, keeps the result inside the region (the boundary guard below), and then, every
 `control_every` physics steps, sets the MuJoCo servos: surge speed, yaw rate and heave rate. The yaw
 rate setpoint never exceeds θ_max per decision period, so the hull cannot turn faster than the
-paper's kinematic model allows; velocity servos lag their setpoints, never overshoot them.
+paper's kinematic model allows; velocity servos lag their setpoints, never overshoot them (with
+the fast physics the yaw servo is split, WorldPhysics.command_yaw, and behaves the same way).
 
 Boundary behaviour: an AUV within `boundary_margin` of an edge whose nominal heading points out
 across that edge has the outward component of its heading mirrored (a billiard reflection), and

@@ -3,8 +3,10 @@
 `build_model` assembles the MJCF (arena + seabed + rocks + target markers + hulls) with
 dm_control.mjcf; `WorldPhysics` is the compiled model with methods named for what a searcher
 needs to know (positions, headings, speeds, target cells). The seabed exists twice: a heightfield
-for contact and pictures, and a mesh copy of the same triangulation in geom group 3 that only the
-sonar's rays see (it traces several times faster with identical distances).
+for contact and pictures, and a mesh copy of the same triangulation in geom group 3 for MuJoCo's
+rays (the sonar traces that triangulation itself, see seabed_rays.py, and keeps the mesh as its
+reference). The physics setting (scenario.physics) decides the integrator and whether the yaw
+servo is MuJoCo's clamped velocity servo or the split one that Euler can step (_split_yaw_servo).
 """
 from __future__ import annotations
 
