@@ -287,9 +287,8 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
 
     from acsla import paths
     from acsla.learning import ddpg, dqn
-    from acsla.learning.common import Experience
+    from acsla.learning.common import Experience, input_shapes
     from acsla.learning.config import DDPGConfig, DQNConfig, load_config
-    from acsla.learning.networks import InputShapes
     from acsla.learning.sasf import SASFActors
     from acsla.learning.teacher import Teacher, demonstrate
     from acsla.torchrl_env import make_torchrl_env
@@ -303,7 +302,7 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
     teacher = cfg.teacher
     torch.manual_seed(cfg.seed)
     env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete" if algorithm == "dqn" else "continuous", num_actions=cfg.env.num_actions, **cfg.env.overrides)
-    shapes = InputShapes.of(env.tasks[0])
+    shapes = input_shapes(env)
     if algorithm == "dqn":
         net = dqn.make_qnet(shapes, cfg.env.num_actions, cfg.net)
         actors = SASFActors(net, cfg.sasf.learner)
@@ -338,11 +337,11 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
     return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / t for name, t in worst.items()}}
 
 
-def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, threads: int = 2, repeats: int = 3,
+def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
                 demonstration_steps: int = 10, out=print) -> dict[str, float]:
-    """TorchRL env frames/s for several batch sizes (scenarios inside one env, stepped on
-    `threads` threads) with the speed-up of the largest batch over the smallest; frames/s at
-    B = 4 on 1 thread and on 2 (best of `repeats` interleaved rounds) and their ratio; and the
+    """TorchRL env frames/s for several batch sizes (scenarios inside one env, in this process)
+    with the speed-up of the largest batch over the smallest; frames/s at B = 4 in this process and
+    on `processes` worker processes (best of `repeats` interleaved rounds) and their ratio; and the
     gradient updates/s of the DQN and the DDPG as their demo configs train them (see
     _learner_round), measured on one torch thread as the training scripts set it."""
     import torch
@@ -353,18 +352,25 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     figures: dict[str, float] = {}
     generator = torch.Generator().manual_seed(0)
     for b in batches:
-        fps = _frames_round(make_torchrl_env(scenario, num_envs=b, seed=0, threads=threads), steps, generator)
+        with make_torchrl_env(scenario, num_envs=b, seed=0) as env:
+            fps = _frames_round(env, steps, generator)
         figures[f"frames_per_s_B{b}"] = fps
-        out(f"B = {b:2d}: {fps:7.1f} env frames/s ({steps} steps of {b} scenarios, {threads} threads)")
+        out(f"B = {b:2d}: {fps:7.1f} env frames/s ({steps} steps of {b} scenarios, in one process)")
     speedup = figures[f"frames_per_s_B{batches[-1]}"] / figures[f"frames_per_s_B{batches[0]}"]
     figures["speedup"] = speedup
     out(f"B={batches[-1]}/B={batches[0]} frames/s speed-up: {speedup:.2f}")
 
-    envs = {n: make_torchrl_env(scenario, num_envs=4, seed=0, threads=n) for n in (1, 2)}
-    best = _interleaved({n: (lambda e=e: 1.0 / _frames_round(e, steps, generator)) for n, e in envs.items()}, repeats)
-    one, two = 1.0 / best[1], 1.0 / best[2]
-    figures.update({"frames_per_s_B4_1thread": one, "frames_per_s_B4_2threads": two, "threads_ratio": two / one})
-    out(f"B = 4: {one:7.1f} env frames/s on 1 thread, {two:7.1f} on 2 threads: ratio {two / one:.2f} (best of {repeats} rounds of {steps} steps)")
+    envs = {n: make_torchrl_env(scenario, num_envs=4, seed=0, processes=n) for n in (1, processes)}
+    try:
+        for env in envs.values():  # warm-up: the workers' first steps
+            _frames_round(env, 2, generator)
+        best = _interleaved({n: (lambda e=e: 1.0 / _frames_round(e, steps, generator)) for n, e in envs.items()}, repeats)
+    finally:
+        for env in envs.values():
+            env.close()
+    one, many = 1.0 / best[1], 1.0 / best[processes]
+    figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
+    out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} worker processes: ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
     for algorithm in ("dqn", "ddpg"):
         measured = _learner_round(algorithm, updates, repeats, demonstration_steps)

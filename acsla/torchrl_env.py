@@ -1,17 +1,21 @@
 """The cooperative search as a TorchRL multi-agent environment with B scenarios batched inside.
 
 TorchRL's per-step overhead is larger than our physics, so one env holds B independent searches
-(batch_size [B]) rather than B processes. Keys follow TorchRL's multi-agent convention: the AUVs
+(batch_size [B]). With `processes` 1 they live in this process (acsla/scenario_batch.py); with
+K > 1 they are split over K worker processes (acsla/env_workers.py), which step them in parallel
+and give the same arrays bit for bit. Keys follow TorchRL's multi-agent convention: the AUVs
 form the group "agents" — ("agents", "observation", ...), ("agents", "action"),
 ("agents", "reward"), and every reward term under ("agents", "info", term) for logging — while
 "done" / "terminated" / "truncated" are shared by the team (k_max is a truncation).
 
 Actions: "discrete" is a Categorical index into `num_actions` heading changes evenly spaced over
 [-θ_max, θ_max] (DQN); "continuous" is a value in [-1, 1] per AUV, scaled by θ_max (DDPG).
+
+What the training code needs of the scenarios beyond TorchRL's interface goes through the env's
+methods, which work with either backend: `team_entropies`, `episode_steps`, and the planners of
+a teacher (`start_planners`, `restart_planners`, `planner_turns`), run where the tasks are.
 """
 from __future__ import annotations
-
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch
@@ -22,49 +26,111 @@ from torchrl.envs import EnvBase
 from acsla.config import ConfigError
 from acsla.reward import TERMS
 from acsla.scenario import Scenario, load_scenario
-from acsla.task import CooperativeSearch
+from acsla.scenario_batch import ScenarioBatch
 
 ACTIONS = ("discrete", "continuous")
 
 
 class SearchEnv(EnvBase):
-    """B cooperative searches stepped together; see the module doc for keys and actions."""
+    """B cooperative searches stepped together; see the module doc for keys, actions and backends.
+    Close it (or use it as a context manager) to end its worker processes."""
 
-    def __init__(self, scenario: Scenario, num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, threads: int = 1):
+    def __init__(self, scenario: Scenario, num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1):
         if actions not in ACTIONS:
             raise ConfigError("actions", f"must be one of {', '.join(ACTIONS)}, got {actions!r}")
         if num_envs < 1:
             raise ConfigError("num_envs", f"must be >= 1, got {num_envs}")
         if actions == "discrete" and num_actions < 2:
             raise ConfigError("num_actions", f"must be >= 2, got {num_actions}")
-        if threads < 1:
-            raise ConfigError("threads", f"must be >= 1, got {threads}")
+        if not 1 <= processes <= num_envs:
+            raise ConfigError("processes", f"must be between 1 and num_envs ({num_envs}): each worker steps at least one scenario, got {processes}")
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         self.scenario = scenario
         self.actions = actions
         self.num_actions = num_actions
         self.num_auvs = scenario.team.num_auvs
+        self.processes = processes
         base = scenario.seed if seed is None else seed
-        self.tasks = [CooperativeSearch(scenario, seed=base + b) for b in range(num_envs)]
+        if processes == 1:
+            self._local, self._workers = ScenarioBatch(scenario, range(num_envs), base), None
+            layout = self._local.observation_layout()
+        else:
+            from acsla.env_workers import EnvWorkers
+
+            self._local, self._workers = None, EnvWorkers(scenario, num_envs, base, processes)
+            layout = self._workers.layout
+        self._entropies = np.full(num_envs, np.nan)  # the team maps' entropies, as of the last reset or step
+        self.planner_generation = 0  # start_planners calls so far
         theta = scenario.team.max_turn
         self.turns = np.linspace(-theta, theta, num_actions)
-        self._make_specs()
-        # MuJoCo releases the GIL while it steps, so threads overlap the scenarios' physics; every
-        # scenario owns its model, data and generators, so the results do not depend on threads.
-        self._pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 and num_envs > 1 else None
+        self._make_specs(layout)
+
+    def _call(self, method: str, *args):
+        """ScenarioBatch.`method` over the whole batch, in this process or split over the workers."""
+        if self._workers is None:
+            return getattr(self._local, method)(*args)
+        return self._workers.call(method, *args)
+
+    @property
+    def tasks(self) -> list:
+        """The CooperativeSearch tasks themselves: in-process envs only (for tests and tools that
+        inspect a scenario; the training code uses the env's methods)."""
+        if self._workers is not None:
+            raise RuntimeError(f"env.tasks: the scenarios live in {self.processes} worker processes (processes={self.processes}); use the env's methods (team_entropies, episode_steps, planners)")
+        return self._local.tasks
+
+    @property
+    def worker_pids(self) -> list[int]:
+        """The worker processes' ids ([] in-process)."""
+        return [] if self._workers is None else self._workers.pids
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        if self._workers is not None:
+            self._workers.close()
+        super().close(raise_if_closed=raise_if_closed)
+
+    def __enter__(self) -> SearchEnv:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- what the training code asks of the scenarios --------------------------------------
+    def team_entropies(self) -> np.ndarray:
+        """(B,) team-map entropies (nats) of the scenarios' current states."""
+        return self._entropies.copy()
+
+    def episode_steps(self) -> np.ndarray:
+        """(B,) decision steps into each scenario's episode."""
+        return self._call("episode_steps")
+
+    def start_planners(self, name: str, seed: int) -> int:
+        """A baseline planner per scenario (scenario b's seeded seed + b), replacing any earlier
+        ones; returns their generation (`planner_generation` until the next call)."""
+        self._call("start_planners", name, seed)
+        self.planner_generation += 1
+        return self.planner_generation
+
+    def restart_planners(self, which: np.ndarray | None = None) -> None:
+        """The planners of the scenarios `which` (B,) selects (all if None) begin a new episode."""
+        self._call("restart_planners", None if which is None else np.asarray(which, bool))
+
+    def planner_turns(self) -> np.ndarray:
+        """(B, N) the planners' heading changes (radians) for the current states."""
+        return self._call("planner_turns")
 
     # --- specs ----------------------------------------------------------------------------
-    def _make_specs(self) -> None:
+    def _make_specs(self, layout: dict[str, tuple[tuple[int, ...], str]]) -> None:
+        """Specs from the observation layout (ScenarioBatch.observation_layout, whole batch)."""
         B, N = self.batch_size[0], self.num_auvs
-        nx, ny = self.scenario.region.cells
-        coop = self.tasks[0].observer.cooperation_shape
         group = (B, N)
+        shape = {key: shape for key, (shape, _) in layout.items()}
         observation = Composite(
-            belief=Bounded(0.0, 1.0, shape=(*group, ny, nx), dtype=torch.float32),
-            position=Bounded(0.0, 1.0, shape=(*group, ny, nx), dtype=torch.float32),
-            cooperation=Unbounded(shape=(*group, *coop), dtype=torch.float32),
-            heading=Bounded(-1.0, 1.0, shape=(*group, 2), dtype=torch.float32),
-            ego=Bounded(0.0, float("inf"), shape=(*group, *self.tasks[0].observer.ego_shape), dtype=torch.float32),
+            belief=Bounded(0.0, 1.0, shape=shape["belief"], dtype=torch.float32),
+            position=Bounded(0.0, 1.0, shape=shape["position"], dtype=torch.float32),
+            cooperation=Unbounded(shape=shape["cooperation"], dtype=torch.float32),
+            heading=Bounded(-1.0, 1.0, shape=shape["heading"], dtype=torch.float32),
+            ego=Bounded(0.0, float("inf"), shape=shape["ego"], dtype=torch.float32),
             shape=group,
         )
         info = Composite({name: Unbounded(shape=(*group, 1), dtype=torch.float32) for name in TERMS}, shape=group)
@@ -86,55 +152,37 @@ class SearchEnv(EnvBase):
             return self.turns[np.clip(a.astype(int), 0, self.num_actions - 1)]
         return self.scenario.team.max_turn * np.clip(a[..., 0], -1.0, 1.0)
 
-    def _observe(self, after_reset: bool = False) -> TensorDict:
-        """Observations, reward terms and done flags of every scenario (all flags clear after a
-        reset: a partially reset batch only resets scenarios that were done)."""
+    def _tensordict(self, out: dict) -> TensorDict:
+        """A ScenarioBatch's outputs for the whole batch as TorchRL's TensorDict."""
         B, N = self.batch_size[0], self.num_auvs
-        obs = [t.get_observation(t.world.physics) for t in self.tasks]
-        observation = {k: torch.from_numpy(np.stack([o[k] for o in obs])) for k in obs[0]}
-        info = {name: torch.from_numpy(np.stack([t.reward_terms[name] for t in self.tasks]).astype(np.float32)[..., None]) for name in TERMS}
-        out = TensorDict(
-            {"agents": TensorDict({"observation": TensorDict(observation, batch_size=(B, N)), "info": TensorDict(info, batch_size=(B, N))}, batch_size=(B, N))},
-            batch_size=(B,),
-        )
-        terminated = np.zeros((B, 1), bool) if after_reset else np.array([[t.done] for t in self.tasks])
-        truncated = np.zeros((B, 1), bool) if after_reset else np.array([[t.truncated] for t in self.tasks])
-        out.set("terminated", torch.from_numpy(terminated))
-        out.set("truncated", torch.from_numpy(truncated))
-        out.set("done", torch.from_numpy(terminated | truncated))
-        return out
+        self._entropies = out["entropy"]
+        observation = {k: torch.from_numpy(v) for k, v in out["observation"].items()}
+        info = {name: torch.from_numpy(v[..., None]) for name, v in out["info"].items()}
+        agents = {"observation": TensorDict(observation, batch_size=(B, N)), "info": TensorDict(info, batch_size=(B, N))}
+        if "reward" in out:
+            agents["reward"] = torch.from_numpy(out["reward"][..., None])
+        td = TensorDict({"agents": TensorDict(agents, batch_size=(B, N))}, batch_size=(B,))
+        terminated, truncated = out["terminated"][:, None], out["truncated"][:, None]
+        td.set("terminated", torch.from_numpy(terminated))
+        td.set("truncated", torch.from_numpy(truncated))
+        td.set("done", torch.from_numpy(terminated | truncated))
+        return td
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy()
-        for b, task in enumerate(self.tasks):
-            if mask is None or mask[b]:
-                physics = task.world.physics
-                with physics.reset_context():  # as control.Environment.reset does
-                    task.initialize_episode(physics)
-        return self._observe(after_reset=True)
+        return self._tensordict(self._call("reset", mask))
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        dpsi = self.heading_changes(tensordict.get(("agents", "action")))
-        if self._pool is None:
-            for b, task in enumerate(self.tasks):
-                task.fly(dpsi[b])
-        else:
-            list(self._pool.map(lambda b: self.tasks[b].fly(dpsi[b]), range(len(self.tasks))))
-        out = self._observe()
-        reward = np.stack([t.get_reward(t.world.physics) for t in self.tasks]).astype(np.float32)[..., None]
-        out.set(("agents", "reward"), torch.from_numpy(reward))
-        return out
+        return self._tensordict(self._call("step", self.heading_changes(tensordict.get(("agents", "action")))))
 
     def _set_seed(self, seed: int | None) -> None:
-        if seed is None:
-            return
-        for b, task in enumerate(self.tasks):
-            task.world.seed(seed + b)
+        if seed is not None:
+            self._call("seed", seed)
 
 
-def make_torchrl_env(scenario: str | Scenario = "paper", num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, threads: int = 1, **overrides) -> SearchEnv:
-    """A TorchRL EnvBase with `num_envs` scenarios batched inside (batch_size [num_envs]),
-    stepped on `threads` threads."""
-    return SearchEnv(load_scenario(scenario, overrides), num_envs=num_envs, seed=seed, actions=actions, num_actions=num_actions, threads=threads)
+def make_torchrl_env(scenario: str | Scenario = "paper", num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1, **overrides) -> SearchEnv:
+    """A TorchRL EnvBase with `num_envs` scenarios batched inside (batch_size [num_envs]), in this
+    process or split over `processes` worker processes."""
+    return SearchEnv(load_scenario(scenario, overrides), num_envs=num_envs, seed=seed, actions=actions, num_actions=num_actions, processes=processes)

@@ -1,4 +1,12 @@
 """The TorchRL multi-agent env: specs, batched scenarios, partial resets, action mapping, seeds."""
+import gc
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -66,11 +74,116 @@ def test_bad_arguments():
         make_torchrl_env("paper", num_envs=0)
 
 
-def test_threads_do_not_change_results():
-    envs = [make_torchrl_env("paper", num_envs=3, seed=5, threads=t, **SHORT) for t in (1, 2)]
-    outs = []
-    for env in envs:
-        torch.manual_seed(1)
-        outs.append(env.rollout(6, break_when_any_done=False))
-    assert torch.equal(outs[0]["next", "agents", "reward"], outs[1]["next", "agents", "reward"])
-    assert torch.equal(outs[0]["next", "agents", "observation", "belief"], outs[1]["next", "agents", "observation", "belief"])
+def _trajectory(env, actions: str) -> list:
+    """30 steps of seeded random actions with every kind of restart: automatic at k_max
+    (step_and_maybe_reset), partial resets by mask at different steps (so that the scenarios'
+    episodes fall out of step), and a reseed; then the greedy planners' turns (discrete only).
+    Everything the env gave, in order."""
+    generator = torch.Generator().manual_seed(1)
+    B, N = env.batch_size[0], env.num_auvs
+    mask = lambda *flags: TensorDict({"_reset": torch.tensor([[f] for f in flags])}, batch_size=(B,))  # noqa: E731
+    seen = [env.reset()]
+    td = seen[0]
+    for k in range(30):
+        if actions == "discrete":
+            td.set(("agents", "action"), torch.randint(0, env.num_actions, (B, N), generator=generator))
+        else:
+            td.set(("agents", "action"), torch.rand((B, N, 1), generator=generator) * 2.4 - 1.2)  # beyond [-1, 1] too: clipped
+        stepped, td = env.step_and_maybe_reset(td)
+        seen += [stepped, env.team_entropies(), env.episode_steps()]
+        if k in (8, 19):
+            env.set_seed(100 + k)
+            td = env.reset(mask(True, False, k == 8))
+            seen.append(td)
+    if actions == "discrete":
+        env.start_planners("greedy", 5)
+        env.restart_planners()
+        for _ in range(3):
+            turns = env.planner_turns()
+            td.set(("agents", "action"), torch.from_numpy(np.abs(turns[..., None] - env.turns).argmin(axis=-1)))
+            stepped, td = env.step_and_maybe_reset(td)
+            seen += [turns, stepped]
+        env.restart_planners(np.array([False, True, False]))
+        seen.append(env.planner_turns())
+    return seen
+
+
+@pytest.mark.parametrize("actions", ["discrete", "continuous"])
+def test_worker_processes_give_the_in_process_trajectories_bit_for_bit(actions):
+    """env.processes: 3 scenarios split over 2 workers (2 + 1) see exactly what one process sees."""
+    runs = []
+    for processes in (1, 2):
+        with make_torchrl_env("paper", num_envs=3, seed=5, actions=actions, processes=processes, **{"episode.k_max": 7}) as env:
+            runs.append(_trajectory(env, actions))
+            pids = env.worker_pids
+        assert _gone(pids, timeout=0.0)  # the context manager closed the env
+    local, remote = runs
+    assert len(local) == len(remote)
+    for a, b in zip(local, remote):
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        else:
+            assert set(a.keys(True, True)) == set(b.keys(True, True)) and (a == b).all()
+    truncated = torch.stack([t["next", "truncated"] for t in local if isinstance(t, TensorDict) and "next" in t.keys()])
+    assert truncated.any() and not truncated.all(dim=1).all()  # some episodes ended, not always together
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` still runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+def _gone(pids, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return not any(_alive(p) for p in pids)
+
+
+def test_worker_processes_end_with_the_env_and_report_their_errors():
+    from acsla.env_workers import EnvWorkerError
+
+    env = make_torchrl_env("paper", num_envs=2, processes=2, **SHORT)
+    pids = env.worker_pids
+    assert len(pids) == 2 and all(_alive(p) for p in pids)
+    with pytest.raises(RuntimeError, match="env.tasks: the scenarios live in 2 worker processes"):
+        env.tasks
+    with pytest.raises(RuntimeError, match="no planners") as err:  # raised in a worker, reaches the driver as itself
+        env.planner_turns()
+    assert "raised in env worker 0" in "".join(err.value.__notes__)
+    td = env.reset()
+    os.kill(pids[1], signal.SIGKILL)
+    td.set(("agents", "action"), torch.zeros((2, 4), dtype=torch.int64))
+    with pytest.raises(EnvWorkerError, match=r"env worker 1 \(pid \d+, scenarios 1-1\) died"):
+        env.step(td)
+    with pytest.raises(EnvWorkerError, match="died"):  # and stays so
+        env.reset()
+    env.close()
+    assert _gone(pids, timeout=0.0)  # close() waits for the workers
+    env = make_torchrl_env("paper", num_envs=2, processes=2, **SHORT)
+    pids = env.worker_pids
+    del env  # an env nobody closed ends its workers when it is collected
+    gc.collect()
+    assert _gone(pids)
+
+
+def test_workers_of_a_killed_driver_exit():
+    """A training run killed outright (SIGKILL: no atexit, no finalizers) leaves no workers behind."""
+    code = "import time, acsla; from acsla.env_workers import EnvWorkers; w = EnvWorkers(acsla.load_scenario('paper'), 2, 0, 2); print(*w.pids, flush=True); time.sleep(60)"
+    driver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in driver.stdout.readline().split()]
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+    finally:
+        driver.kill()
+        driver.wait()
+    assert _gone(pids)
+
+
+def test_bad_process_counts():
+    for processes in (0, 3):
+        with pytest.raises(ConfigError, match=r"^processes: must be between 1 and num_envs \(2\)"):
+            make_torchrl_env("paper", num_envs=2, processes=processes)

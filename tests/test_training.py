@@ -94,11 +94,14 @@ TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_upd
            "teacher.weight_end": 0.25, "teacher.weight_steps": 30}
 
 
-@pytest.mark.parametrize("extra", [{}, {"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4], **TEACHER}])
-def test_resume_continues_identically(tmp_path, extra):
+@pytest.mark.parametrize("extra, split_extra", [({}, {}), ({"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4], **TEACHER}, {"env.processes": 2})])
+def test_resume_continues_identically(tmp_path, extra, split_extra):
+    """A run killed after a checkpoint and resumed ends as the uninterrupted one, to the bit; with
+    the teacher, the split run's halves step their scenarios (and the teacher's planners) on 2
+    worker processes and still match the whole run in one process."""
     whole = train(config(tmp_path / "whole", **{"run.total_steps": 40, **extra}))
-    train(config(tmp_path / "split", **{"run.total_steps": 20, **extra}))  # "killed" after its checkpoint at 20
-    split = train(config(tmp_path / "split", **{"run.total_steps": 40, **extra}), resume=True)
+    train(config(tmp_path / "split", **{"run.total_steps": 20, **extra, **split_extra}))  # "killed" after its checkpoint at 20
+    split = train(config(tmp_path / "split", **{"run.total_steps": 40, **extra, **split_extra}), resume=True)
     a, b = load_checkpoint(whole), load_checkpoint(split)
     assert a["step"] == b["step"] == 40
     for key in a["qnet"]:
@@ -313,8 +316,9 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
     assert state["step"] == 40 and state["syncs"] == 40 // 15
     critic = np.loadtxt(tmp_path / "whole" / "ddpg" / "scalars" / "loss_value.csv", delimiter=",")[:, 1]
     assert np.isfinite(critic).all()
-    ddpg_run(tmp_path / "split", 20, teacher=teacher)
-    split = ddpg_run(tmp_path / "split", 40, resume=True, teacher=teacher)
+    env = {"num_envs": 2, "overrides": {"episode.k_max": 20}, "processes": 2 if teacher else 1}  # the teacher's split run on 2 worker processes
+    ddpg_run(tmp_path / "split", 20, teacher=teacher, env=env)
+    split = ddpg_run(tmp_path / "split", 40, resume=True, teacher=teacher, env=env)
     b = load_checkpoint(split)
     for key in state["actor"]:
         assert torch.equal(state["actor"][key], b["actor"][key]), key
@@ -374,7 +378,8 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"sasf.train_on": "all"}, "sasf.train_on: must be one of learner, team"),
     ({"net.ego_channels": [8, 0]}, "net.ego_channels: conv widths must be positive"),
     ({"dqn.n_step": 0}, "dqn.n_step: must be > 0"),
-    ({"env.threads": 0}, "env.threads: must be > 0"),
+    ({"env.processes": 0}, "env.processes: must be between 1 and num_envs (4)"),
+    ({"env.processes": 5}, "env.processes: must be between 1 and num_envs (4)"),
     ({"teacher.policy": "expert"}, "teacher.policy: must be empty or one of random, lawnmower, coverage, greedy"),
     ({"teacher.policy": "greedy"}, "teacher.steps: must be >= 1 when a teacher policy is set"),
     ({"teacher.margin": -1.0}, "teacher.margin: must be >= 0"),

@@ -23,10 +23,9 @@ from tqdm import tqdm
 
 from acsla.config import to_dict
 from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
-from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, cloning_error, pretrain
@@ -36,12 +35,17 @@ from acsla.torchrl_env import make_torchrl_env
 def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    out = Path(cfg.run.out)
-    checkpoint = out / "checkpoint.pt"
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **cfg.env.overrides)
+    with env:  # ends the env's worker processes (env.processes > 1) however the run ends
+        return train(cfg, env, resume, progress)
 
-    # --- environment, networks, loss, replay ---------------------------------------------------
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", threads=cfg.env.threads, **cfg.env.overrides)
-    shapes = InputShapes.of(env.tasks[0])
+
+def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
+    """The run itself, on the batched env `main` made."""
+    checkpoint = Path(cfg.run.out) / "checkpoint.pt"
+
+    # --- networks, loss, replay ------------------------------------------------------------------
+    shapes = input_shapes(env)
     actor, critic = make_actor_critic(shapes, cfg.net)
     trainers = training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)
     actors = SASFActors(actor, cfg.sasf.learner)

@@ -9,7 +9,7 @@ env:
   overrides: {"episode.k_max": 300, "fusion.mode": exact_once, "reward.credit": own, "reward.beta_eta": 1.0}
   num_envs: 4
   num_actions: 7
-  threads: 2
+  processes: 2
 sasf:
   learner: 0
   sync_every: 250

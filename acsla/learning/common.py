@@ -11,8 +11,6 @@ import torch
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, policy_entries, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
-from acsla.metrics import team_entropy as map_entropy
-from acsla.metrics import team_map
 
 
 def make_logger(run: RunSettings, name: str, config: dict[str, Any]):
@@ -107,7 +105,14 @@ def restart_envs(env, seed: int, labeller=None):
 
 def team_entropy(env) -> float:
     """Mean team-map entropy over the batched scenarios (nats)."""
-    return float(np.mean([map_entropy(team_map(t.belief.P, t.world.active)) for t in env.tasks]))
+    return float(np.mean(env.team_entropies()))
+
+
+def input_shapes(env) -> InputShapes:
+    """The networks' input shapes, read off the env's observation spec (whichever process holds
+    the scenarios)."""
+    spec = env.observation_spec["agents", "observation"]
+    return InputShapes(tuple(spec["belief"].shape[-2:]), tuple(spec["cooperation"].shape[-2:]), tuple(spec["ego"].shape[-3:]))
 
 
 class PeriodicEvaluation:

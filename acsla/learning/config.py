@@ -18,12 +18,13 @@ class EnvConfig:
     overrides: dict[str, Any] = field(default_factory=dict)  # scenario fields, e.g. {"episode.k_max": 300}
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
-    threads: int = 1  # threads stepping the batched scenarios' physics (MuJoCo releases the GIL)
+    processes: int = 1  # worker processes stepping the batched scenarios (1: in this process; acsla/env_workers.py)
 
     def check(self, prefix: str) -> None:
         if self.num_envs < 1 or self.num_actions < 2:
             raise ConfigError(f"{prefix}.num_envs" if self.num_envs < 1 else f"{prefix}.num_actions", "num_envs must be >= 1 and num_actions >= 2")
-        _positive(prefix, threads=self.threads)
+        if not 1 <= self.processes <= self.num_envs:
+            raise ConfigError(f"{prefix}.processes", f"must be between 1 and num_envs ({self.num_envs}): each worker steps at least one scenario, got {self.processes}")
 
 
 @dataclass(frozen=True)

@@ -27,25 +27,30 @@ SEED_OFFSET = 1_000_000
 
 
 class Teacher:
-    """One baseline planner per batched scenario, its heading changes snapped to the nearest of
-    the env's discrete turns (so the replay holds the actions that were actually flown)."""
+    """One baseline planner per batched scenario, run by the env where the scenarios live (in this
+    process, or in its worker processes, in parallel), its heading changes snapped to the nearest of
+    the env's discrete turns (so the replay holds the actions that were actually flown). An env
+    runs one teacher's planners at a time: a later Teacher on the same env replaces them, and
+    the earlier one then refuses to act."""
 
     def __init__(self, name: str, env, seed: int):
-        from acsla.policies import make_policy
-
         self.env = env
-        self.policies = [make_policy(name, np.random.default_rng(seed + b)) for b in range(len(env.tasks))]
+        self.generation = env.start_planners(name, seed)
+
+    def _check(self) -> None:
+        if self.env.planner_generation != self.generation:
+            raise RuntimeError("Teacher: a later Teacher on the same env replaced this one's planners")
 
     def restart(self, which: np.ndarray | None = None) -> None:
         """The planners of the scenarios that (re)started an episode begin again."""
-        for b, (policy, task) in enumerate(zip(self.policies, self.env.tasks)):
-            if which is None or which[b]:
-                policy.reset(task)
+        self._check()
+        self.env.restart_planners(which)
 
     def act(self) -> torch.Tensor:
         """The planners' turns as the env's actions: (B, N) indices of the nearest of env.turns
         (discrete), or (B, N, 1) turns / θ_max (continuous, DDPG)."""
-        turns = np.stack([p.act(t.view()) for p, t in zip(self.policies, self.env.tasks)])
+        self._check()
+        turns = self.env.planner_turns()
         if self.env.actions == "discrete":
             return torch.from_numpy(np.abs(turns[..., None] - self.env.turns).argmin(axis=-1))
         return torch.from_numpy(np.clip(turns / self.env.scenario.team.max_turn, -1.0, 1.0)[..., None]).float()
@@ -59,7 +64,7 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
     teacher.restart()
     window, parts, times = NStepWindow(n_step, gamma), [], []
     agents = list(range(env.num_auvs))
-    length = np.zeros(len(env.tasks), dtype=int)  # steps into each scenario's episode
+    length = np.zeros(env.batch_size[0], dtype=int)  # steps into each scenario's episode
     for _ in tqdm(range(steps), desc="demonstrations", unit="step", disable=not progress):
         shown = teacher.act()
         td.set(("agents", "action"), shown)

@@ -1,0 +1,255 @@
+"""The TorchRL env's scenarios split over long-lived worker processes (`env.processes` > 1).
+
+Why processes: the Python of the search layer and of the world between MuJoCo's calls holds the
+GIL, so threads stepping the batched scenarios did not overlap (0.86x on 2 threads, measured in
+`acsla bench train`). Each worker owns a ScenarioBatch over a contiguous slice of the B scenarios
+(acsla/scenario_batch.py) and runs its methods on request: the driver sends every worker the
+method's name and its slice of the arguments, then joins the replies along the batch. Replies are
+pickled through a socket pair, except the observations (~50 kB per scenario and step), which
+the worker writes into memory it shares with the driver (SharedObservations).
+
+A worker is a fresh interpreter (`python -c`, as multiprocessing's spawn, so safe with torch
+loaded in the driver) that imports only the search layer, with one thread for OpenMP / OpenBLAS /
+MKL. multiprocessing's spawn and forkserver are not used because they re-run the driver's
+__main__ in every worker: a script without an `if __name__ == "__main__"` guard would fail.
+Workers end on close(), when the env is garbage collected, at interpreter exit, and by
+themselves when the driver dies (their socket reads end of file). A worker that dies is reported
+as an EnvWorkerError naming it; an exception inside one reaches the driver as itself.
+"""
+from __future__ import annotations
+
+import mmap
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import traceback
+import weakref
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from acsla.scenario_batch import ScenarioBatch
+
+ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}  # read when the libraries load
+CLOSE_TIMEOUT = 5.0  # s a worker gets to leave after "close" before it is killed
+PACKAGE_ROOT = str(Path(__file__).resolve().parent.parent)  # the workers import this acsla
+Layout = dict[str, tuple[tuple[int, ...], str]]  # observation key -> (shape, dtype) of a slice's array
+
+
+class EnvWorkerError(RuntimeError):
+    """A worker process died (errors raised inside a worker reach the driver as themselves, the
+    worker's traceback attached as a note)."""
+
+
+class SharedObservations:
+    """A slice's observation arrays in a memory file that its worker and the driver both map: the
+    worker writes each reset's or step's observations there before it replies, and the driver
+    copies them out (joining the slices) before its next request. Pickling them instead cost
+    ~0.2 ms of a worker's and ~0.1 ms of the driver's time per step and slice, on the critical path."""
+
+    def __init__(self, fd: int, layout: Layout, size: bool):
+        sizes = [int(np.prod(shape)) * np.dtype(dtype).itemsize for shape, dtype in layout.values()]
+        if size:
+            os.ftruncate(fd, sum(sizes))
+        self._memory = mmap.mmap(fd, sum(sizes))
+        self.arrays, offset = {}, 0
+        for (key, (shape, dtype)), nbytes in zip(layout.items(), sizes):
+            self.arrays[key] = np.ndarray(shape, dtype, buffer=self._memory, offset=offset)
+            offset += nbytes
+
+    def put(self, result: Any) -> Any:
+        """Worker side: a result with its observations (if it holds any) moved into the memory."""
+        if not (isinstance(result, dict) and "observation" in result):
+            return result
+        for key, array in result["observation"].items():
+            target = self.arrays[key]
+            if array.shape != target.shape or array.dtype != target.dtype:
+                raise ValueError(f"observation {key!r}: {array.dtype}{array.shape}, but the task's spec says {target.dtype}{target.shape}")
+            target[...] = array
+        return {**result, "observation": None}
+
+    def take(self, result: Any) -> Any:
+        """Driver side: the observations back in the result, as views of the memory (join copies them)."""
+        if isinstance(result, dict) and "observation" in result:
+            return {**result, "observation": self.arrays}
+        return result
+
+
+def serve(fd: int, memory: int) -> None:
+    """A worker's life (its interpreter runs `serve(fd, memory)`): build the slice the driver
+    sends, then run the driver's requests until "close" or until the driver is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the driver decides
+    conn = Connection(fd)
+    try:
+        scenario, indices, seed = conn.recv()
+        batch = ScenarioBatch(scenario, indices, seed)
+        layout = batch.observation_layout()
+        shared = SharedObservations(memory, layout, size=True)
+        reply = ("ok", layout)
+    except (EOFError, OSError):
+        return
+    except Exception as err:  # noqa: BLE001 (the driver raises it)
+        conn.send(_error(err))
+        return
+    while True:
+        try:
+            conn.send(reply)
+            method, args = conn.recv()
+        except (EOFError, OSError):  # the driver has gone
+            return
+        if method == "close":
+            return
+        try:
+            reply = ("ok", shared.put(getattr(batch, method)(*args)))
+        except Exception as err:  # noqa: BLE001
+            reply = _error(err)
+
+
+def _error(err: Exception) -> tuple:
+    """An error reply (called while handling it): the exception itself if it survives pickling
+    (the driver raises the same type as the in-process env would), else its text."""
+    try:
+        pickle.loads(pickle.dumps(err))
+    except Exception:  # noqa: BLE001
+        err = EnvWorkerError(f"{type(err).__name__}: {err}")
+    return ("error", err, traceback.format_exc())
+
+
+def _memory_file() -> int:
+    """An anonymous file for SharedObservations (memfd on Linux; else an unlinked temporary file)."""
+    if hasattr(os, "memfd_create"):
+        return os.memfd_create("acsla-env-worker")
+    return os.dup(tempfile.TemporaryFile().fileno())
+
+
+def _start(scenario, indices: range, seed: int) -> tuple[subprocess.Popen, Connection, int]:
+    """One worker interpreter, the driver's end of its socket (the slice already sent) and the
+    memory file it shares its observations through."""
+    ours, theirs = socket.socketpair()
+    memory = _memory_file()
+    path = os.pathsep.join(filter(None, (PACKAGE_ROOT, os.environ.get("PYTHONPATH"))))
+    env = {**os.environ, **ONE_THREAD, "PYTHONPATH": path}
+    # os._exit: nothing to save at the end, and a normal interpreter exit tears MuJoCo and
+    # dm_control down for half a second
+    code = f"import os, sys; from acsla.env_workers import serve; serve({theirs.fileno()}, {memory}); sys.stdout.flush(); sys.stderr.flush(); os._exit(0)"
+    with theirs:  # the worker holds the only other end: its death reads as end of file here
+        process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(), memory), env=env, stdin=subprocess.DEVNULL)
+    conn = Connection(ours.detach())
+    conn.send((scenario, indices, seed))
+    return process, conn, memory
+
+
+def _shutdown(processes: list[subprocess.Popen], conns: list[Connection]) -> None:
+    """Ask every worker to leave, then kill those that do not (also run by the finalizer)."""
+    for conn in conns:
+        try:
+            conn.send(("close", ()))
+        except OSError:
+            pass
+    for process in processes:
+        try:
+            process.wait(CLOSE_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    for conn in conns:
+        conn.close()
+
+
+def split(num_envs: int, processes: int) -> list[range]:
+    """Contiguous slices of the B scenarios, sizes differing by at most one."""
+    edges = np.linspace(0, num_envs, processes + 1).round().astype(int)
+    return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+class EnvWorkers:
+    """`processes` workers, each serving a ScenarioBatch over one slice of the `num_envs` scenarios."""
+
+    def __init__(self, scenario, num_envs: int, seed: int, processes: int):
+        self.slices = split(num_envs, processes)
+        self.processes, self.conns, self.shared = [], [], []
+        self._finalizer = weakref.finalize(self, _shutdown, self.processes, self.conns)
+        self._broken: str | None = None
+        memories = []
+        try:
+            for indices in self.slices:
+                process, conn, memory = _start(scenario, indices, seed)
+                self.processes.append(process)
+                self.conns.append(conn)
+                memories.append(memory)
+            layouts = self._gather()
+            self.shared = [SharedObservations(memory, layout, size=False) for memory, layout in zip(memories, layouts)]
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            for memory in memories:  # the maps keep the memory
+                os.close(memory)
+        first = layouts[0]
+        self.layout: Layout = {key: ((num_envs, *shape[1:]), dtype) for key, (shape, dtype) in first.items()}
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.processes]
+
+    def call(self, method: str, *args) -> Any:
+        """ScenarioBatch.`method` on every slice: numpy arguments are split along their first axis
+        (the batch), others go to every worker; array results are joined along the batch (into
+        new arrays), dictionaries key by key, and None stays None."""
+        if self._broken is not None:
+            raise EnvWorkerError(self._broken)
+        for k, (conn, indices) in enumerate(zip(self.conns, self.slices)):
+            part = tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
+            try:
+                conn.send((method, part))
+            except OSError:
+                self._died(k)
+        return join([shared.take(result) for shared, result in zip(self.shared, self._gather())])
+
+    def _gather(self) -> list:
+        """Every worker's reply to the last request; the first error, if any, raised after all
+        have answered (so that the sockets stay in step)."""
+        replies = []
+        for k, conn in enumerate(self.conns):
+            try:
+                replies.append(conn.recv())
+            except (EOFError, OSError):
+                self._died(k)
+        for k, reply in enumerate(replies):
+            if reply[0] == "error":
+                err = reply[1]
+                err.add_note(f"raised in env worker {k} (scenarios {self._range(k)}):\n{reply[2]}")
+                raise err
+        return [reply[1] for reply in replies]
+
+    def _died(self, k: int) -> None:
+        process = self.processes[k]
+        try:
+            code = process.wait(1.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        self._broken = f"env worker {k} (pid {process.pid}, scenarios {self._range(k)}) died (exit code {code}); the env cannot continue: close it"
+        raise EnvWorkerError(self._broken)
+
+    def _range(self, k: int) -> str:
+        indices = self.slices[k]
+        return f"{indices.start}-{indices.stop - 1}"
+
+    def close(self) -> None:
+        self._finalizer()
+
+
+def join(parts: list) -> Any:
+    """The slices' results as one batch's (see EnvWorkers.call)."""
+    first = parts[0]
+    if isinstance(first, dict):
+        return {key: join([p[key] for p in parts]) for key in first}
+    if first is None:
+        return None
+    return np.concatenate(parts)
