@@ -1,12 +1,12 @@
 """The TorchRL env's scenarios split over long-lived worker processes (`env.processes` > 1).
 
 Why processes: the Python of the search layer and of the world between MuJoCo's calls holds the
-GIL, so threads stepping the batched scenarios did not overlap (0.86x on 2 threads, measured in
-`acsla bench train`). Each worker owns a ScenarioBatch over a contiguous slice of the B scenarios
+GIL, so threads stepping the batched scenarios did not overlap (0.86x on 2 threads, as the
+earlier `acsla bench train` measured). Each worker owns a ScenarioBatch over a contiguous slice of the B scenarios
 (acsla/scenario_batch.py) and runs its methods on request: the driver sends every worker the
 method's name and its slice of the arguments, then joins the replies along the batch. Replies are
-pickled through a socket pair, except the observations (~50 kB per scenario and step), which
-the worker writes into memory it shares with the driver (SharedObservations).
+pickled through a socket pair: a step's observations are ~65 kB per scenario, but pickling them
+is cheap next to the step (observations in shared memory were tried: no measurable gain).
 
 A worker is a fresh interpreter (`python -c`, as multiprocessing's spawn, so safe with torch
 loaded in the driver) that imports only the search layer, with one thread for OpenMP / OpenBLAS /
@@ -18,14 +18,12 @@ as an EnvWorkerError naming it; an exception inside one reaches the driver as it
 """
 from __future__ import annotations
 
-import mmap
 import os
 import pickle
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import traceback
 import weakref
 from multiprocessing.connection import Connection
@@ -47,51 +45,15 @@ class EnvWorkerError(RuntimeError):
     worker's traceback attached as a note)."""
 
 
-class SharedObservations:
-    """A slice's observation arrays in a memory file that its worker and the driver both map: the
-    worker writes each reset's or step's observations there before it replies, and the driver
-    copies them out (joining the slices) before its next request. Pickling them instead cost
-    ~0.2 ms of a worker's and ~0.1 ms of the driver's time per step and slice, on the critical path."""
-
-    def __init__(self, fd: int, layout: Layout, size: bool):
-        sizes = [int(np.prod(shape)) * np.dtype(dtype).itemsize for shape, dtype in layout.values()]
-        if size:
-            os.ftruncate(fd, sum(sizes))
-        self._memory = mmap.mmap(fd, sum(sizes))
-        self.arrays, offset = {}, 0
-        for (key, (shape, dtype)), nbytes in zip(layout.items(), sizes):
-            self.arrays[key] = np.ndarray(shape, dtype, buffer=self._memory, offset=offset)
-            offset += nbytes
-
-    def put(self, result: Any) -> Any:
-        """Worker side: a result with its observations (if it holds any) moved into the memory."""
-        if not (isinstance(result, dict) and "observation" in result):
-            return result
-        for key, array in result["observation"].items():
-            target = self.arrays[key]
-            if array.shape != target.shape or array.dtype != target.dtype:
-                raise ValueError(f"observation {key!r}: {array.dtype}{array.shape}, but the task's spec says {target.dtype}{target.shape}")
-            target[...] = array
-        return {**result, "observation": None}
-
-    def take(self, result: Any) -> Any:
-        """Driver side: the observations back in the result, as views of the memory (join copies them)."""
-        if isinstance(result, dict) and "observation" in result:
-            return {**result, "observation": self.arrays}
-        return result
-
-
-def serve(fd: int, memory: int) -> None:
-    """A worker's life (its interpreter runs `serve(fd, memory)`): build the slice the driver
-    sends, then run the driver's requests until "close" or until the driver is gone."""
+def serve(fd: int) -> None:
+    """A worker's life (its interpreter runs `serve(fd)`): build the slice the driver sends, then
+    run the driver's requests until "close" or until the driver is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the driver decides
     conn = Connection(fd)
     try:
         scenario, indices, seed = conn.recv()
         batch = ScenarioBatch(scenario, indices, seed)
-        layout = batch.observation_layout()
-        shared = SharedObservations(memory, layout, size=True)
-        reply = ("ok", layout)
+        reply = ("ok", batch.observation_layout())
     except (EOFError, OSError):
         return
     except Exception as err:  # noqa: BLE001 (the driver raises it)
@@ -106,7 +68,7 @@ def serve(fd: int, memory: int) -> None:
         if method == "close":
             return
         try:
-            reply = ("ok", shared.put(getattr(batch, method)(*args)))
+            reply = ("ok", getattr(batch, method)(*args))
         except Exception as err:  # noqa: BLE001
             reply = _error(err)
 
@@ -121,28 +83,19 @@ def _error(err: Exception) -> tuple:
     return ("error", err, traceback.format_exc())
 
 
-def _memory_file() -> int:
-    """An anonymous file for SharedObservations (memfd on Linux; else an unlinked temporary file)."""
-    if hasattr(os, "memfd_create"):
-        return os.memfd_create("acsla-env-worker")
-    return os.dup(tempfile.TemporaryFile().fileno())
-
-
-def _start(scenario, indices: range, seed: int) -> tuple[subprocess.Popen, Connection, int]:
-    """One worker interpreter, the driver's end of its socket (the slice already sent) and the
-    memory file it shares its observations through."""
+def _start(scenario, indices: range, seed: int) -> tuple[subprocess.Popen, Connection]:
+    """One worker interpreter and the driver's end of its socket, the slice already sent."""
     ours, theirs = socket.socketpair()
-    memory = _memory_file()
     path = os.pathsep.join(filter(None, (PACKAGE_ROOT, os.environ.get("PYTHONPATH"))))
     env = {**os.environ, **ONE_THREAD, "PYTHONPATH": path}
     # os._exit: nothing to save at the end, and a normal interpreter exit tears MuJoCo and
     # dm_control down for half a second
-    code = f"import os, sys; from acsla.env_workers import serve; serve({theirs.fileno()}, {memory}); sys.stdout.flush(); sys.stderr.flush(); os._exit(0)"
+    code = f"import os, sys; from acsla.env_workers import serve; serve({theirs.fileno()}); sys.stdout.flush(); sys.stderr.flush(); os._exit(0)"
     with theirs:  # the worker holds the only other end: its death reads as end of file here
-        process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(), memory), env=env, stdin=subprocess.DEVNULL)
+        process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
     conn = Connection(ours.detach())
     conn.send((scenario, indices, seed))
-    return process, conn, memory
+    return process, conn
 
 
 def _shutdown(processes: list[subprocess.Popen], conns: list[Connection]) -> None:
@@ -173,26 +126,19 @@ class EnvWorkers:
 
     def __init__(self, scenario, num_envs: int, seed: int, processes: int):
         self.slices = split(num_envs, processes)
-        self.processes, self.conns, self.shared = [], [], []
+        self.processes, self.conns = [], []
         self._finalizer = weakref.finalize(self, _shutdown, self.processes, self.conns)
         self._broken: str | None = None
-        memories = []
         try:
             for indices in self.slices:
-                process, conn, memory = _start(scenario, indices, seed)
+                process, conn = _start(scenario, indices, seed)
                 self.processes.append(process)
                 self.conns.append(conn)
-                memories.append(memory)
-            layouts = self._gather()
-            self.shared = [SharedObservations(memory, layout, size=False) for memory, layout in zip(memories, layouts)]
+            first = self._gather()[0]  # each worker's observation layout, once its slice is built
         except BaseException:
             self.close()
             raise
-        finally:
-            for memory in memories:  # the maps keep the memory
-                os.close(memory)
-        first = layouts[0]
-        self.layout: Layout = {key: ((num_envs, *shape[1:]), dtype) for key, (shape, dtype) in first.items()}
+        self.layout: Layout = {key: ((num_envs, *shape[1:]), dtype) for key, (shape, dtype) in first.items()}  # the whole batch's
 
     @property
     def pids(self) -> list[int]:
@@ -200,8 +146,8 @@ class EnvWorkers:
 
     def call(self, method: str, *args) -> Any:
         """ScenarioBatch.`method` on every slice: numpy arguments are split along their first axis
-        (the batch), others go to every worker; array results are joined along the batch (into
-        new arrays), dictionaries key by key, and None stays None."""
+        (the batch), others go to every worker; array results are joined along the batch,
+        dictionaries key by key, and None stays None."""
         if self._broken is not None:
             raise EnvWorkerError(self._broken)
         for k, (conn, indices) in enumerate(zip(self.conns, self.slices)):
@@ -210,7 +156,7 @@ class EnvWorkers:
                 conn.send((method, part))
             except OSError:
                 self._died(k)
-        return join([shared.take(result) for shared, result in zip(self.shared, self._gather())])
+        return join(self._gather())
 
     def _gather(self) -> list:
         """Every worker's reply to the last request; the first error, if any, raised after all

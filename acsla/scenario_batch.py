@@ -67,10 +67,6 @@ class ScenarioBatch:
             "entropy": np.array([team_entropy(team_map(t.belief.P, t.world.active)) for t in self.tasks]),
         }
 
-    def episode_steps(self) -> np.ndarray:
-        """(n,) decision steps into each scenario's episode."""
-        return np.array([t.step for t in self.tasks])
-
     # --- planners (a teacher's: learning/teacher.py) -------------------------------------------
     def start_planners(self, name: str, seed: int) -> None:
         """A baseline planner `name` per scenario, scenario b's drawing from seed + b; they

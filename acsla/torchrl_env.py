@@ -12,8 +12,8 @@ Actions: "discrete" is a Categorical index into `num_actions` heading changes ev
 [-θ_max, θ_max] (DQN); "continuous" is a value in [-1, 1] per AUV, scaled by θ_max (DDPG).
 
 What the training code needs of the scenarios beyond TorchRL's interface goes through the env's
-methods, which work with either backend: `team_entropies`, `episode_steps`, and the planners of
-a teacher (`start_planners`, `restart_planners`, `planner_turns`), run where the tasks are.
+methods, which work with either backend: `team_entropies`, and the planners of a teacher
+(`start_planners`, `restart_planners`, `planner_turns`), run where the tasks are.
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ class SearchEnv(EnvBase):
         """The CooperativeSearch tasks themselves: in-process envs only (for tests and tools that
         inspect a scenario; the training code uses the env's methods)."""
         if self._workers is not None:
-            raise RuntimeError(f"env.tasks: the scenarios live in {self.processes} worker processes (processes={self.processes}); use the env's methods (team_entropies, episode_steps, planners)")
+            raise RuntimeError(f"env.tasks: the scenarios live in {self.processes} worker processes (processes={self.processes}); use the env's methods (team_entropies, start_planners, ...)")
         return self._local.tasks
 
     @property
@@ -85,8 +85,9 @@ class SearchEnv(EnvBase):
         return [] if self._workers is None else self._workers.pids
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        if self._workers is not None:
-            self._workers.close()
+        workers = self.__dict__.get("_workers")  # None in-process, absent if __init__ failed early
+        if workers is not None:
+            workers.close()
         super().close(raise_if_closed=raise_if_closed)
 
     def __enter__(self) -> SearchEnv:
@@ -99,10 +100,6 @@ class SearchEnv(EnvBase):
     def team_entropies(self) -> np.ndarray:
         """(B,) team-map entropies (nats) of the scenarios' current states."""
         return self._entropies.copy()
-
-    def episode_steps(self) -> np.ndarray:
-        """(B,) decision steps into each scenario's episode."""
-        return self._call("episode_steps")
 
     def start_planners(self, name: str, seed: int) -> int:
         """A baseline planner per scenario (scenario b's seeded seed + b), replacing any earlier

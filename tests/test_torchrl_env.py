@@ -90,7 +90,7 @@ def _trajectory(env, actions: str) -> list:
         else:
             td.set(("agents", "action"), torch.rand((B, N, 1), generator=generator) * 2.4 - 1.2)  # beyond [-1, 1] too: clipped
         stepped, td = env.step_and_maybe_reset(td)
-        seen += [stepped, env.team_entropies(), env.episode_steps()]
+        seen += [stepped, env.team_entropies()]
         if k in (8, 19):
             env.set_seed(100 + k)
             td = env.reset(mask(True, False, k == 8))
