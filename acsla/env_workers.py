@@ -92,7 +92,8 @@ def _start(scenario, indices: range, seed: int) -> tuple[subprocess.Popen, Conne
     # dm_control down for half a second
     code = f"import os, sys; from acsla.env_workers import serve; serve({theirs.fileno()}); sys.stdout.flush(); sys.stderr.flush(); os._exit(0)"
     with theirs:  # the worker holds the only other end: its death reads as end of file here
-        process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
+        # -P: no working folder on sys.path, so the worker imports the driver's acsla (PACKAGE_ROOT)
+        process = subprocess.Popen([sys.executable, "-P", "-c", code], pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
     conn = Connection(ours.detach())
     conn.send((scenario, indices, seed))
     return process, conn
