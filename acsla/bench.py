@@ -341,7 +341,7 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
                 demonstration_steps: int = 10, out=print) -> dict[str, float]:
     """TorchRL env frames/s for several batch sizes (scenarios inside one env, in this process)
     with the speed-up of the largest batch over the smallest; frames/s at B = 4 in this process and
-    on `processes` worker processes (best of `repeats` interleaved rounds) and their ratio; and the
+    split over `processes` processes (best of `repeats` interleaved rounds) and their ratio; and the
     gradient updates/s of the DQN and the DDPG as their demo configs train them (see
     _learner_round), measured on one torch thread as the training scripts set it."""
     import torch
@@ -370,7 +370,7 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
             env.close()
     one, many = 1.0 / best[1], 1.0 / best[processes]
     figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
-    out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} worker processes: ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
+    out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} processes (env.processes={processes}): ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
     for algorithm in ("dqn", "ddpg"):
         measured = _learner_round(algorithm, updates, repeats, demonstration_steps)

@@ -320,14 +320,14 @@ def make_parser() -> argparse.ArgumentParser:
     soak.add_argument("--seed", type=int, default=None, help="seed of the episode draw (default: 0)")
     soak.set_defaults(func=cmd_soak)
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 in one process and on 2 worker processes, and the demo learners' gradient updates/s (DQN, DDPG)")
+    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 in one process and split over 2 processes, and the demo learners' gradient updates/s (DQN, DDPG)")
     _scenario_args(bench)
     bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200)")
     bench.add_argument("--repeats", type=int, default=5, help="rounds; the best is reported (default: 5)")
     bench.add_argument("--table-episodes", type=int, default=2, help="env: episodes per Table-1 cell to time and project to 500 (default: 2)")
     bench.add_argument("--num-auvs", type=int, nargs="+", default=None, help="env: time these team sizes instead (a table of ms per step and per AUV-step)")
     bench.add_argument("--region", type=float, nargs="+", default=None, help="env: ... and these square region sizes in m, 1 m cells (with --num-auvs or alone)")
-    bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: worker processes stepping B = 4 scenarios, against one process (default: 2)")
+    bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: processes stepping B = 4 scenarios (env.processes), against one (default: 2)")
     bench.set_defaults(func=cmd_bench)
     return parser
 

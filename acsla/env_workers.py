@@ -1,12 +1,15 @@
-"""The TorchRL env's scenarios split over long-lived worker processes (`env.processes` > 1).
+"""The TorchRL env's scenarios split over K processes (`env.processes` = K > 1): the driver and
+K - 1 long-lived workers.
 
 Why processes: the Python of the search layer and of the world between MuJoCo's calls holds the
 GIL, so threads stepping the batched scenarios did not overlap (0.86x on 2 threads, as the
-earlier `acsla bench train` measured). Each worker owns a ScenarioBatch over a contiguous slice of the B scenarios
-(acsla/scenario_batch.py) and runs its methods on request: the driver sends every worker the
-method's name and its slice of the arguments, then joins the replies along the batch. Replies are
-pickled through a socket pair: a step's observations are ~65 kB per scenario, but pickling them
-is cheap next to the step (observations in shared memory were tried: no measurable gain).
+earlier `acsla bench train` measured). The B scenarios fall into K contiguous slices; the driver
+keeps the first (a ScenarioBatch, acsla/scenario_batch.py) and each worker owns one of the
+others. For every request the driver sends each worker the method's name and its slice of the
+arguments, runs the method on its own slice meanwhile, then joins the results along the batch.
+Replies are pickled through a socket pair: a step's observations are ~65 kB per scenario, but
+pickling them is cheap next to the step (observations in shared memory were tried: no
+measurable gain).
 
 A worker is a fresh interpreter (`python -c`, as multiprocessing's spawn, so safe with torch
 loaded in the driver) that imports only the search layer, with one thread for OpenMP / OpenBLAS /
@@ -37,7 +40,7 @@ from acsla.scenario_batch import ScenarioBatch
 ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}  # read when the libraries load
 CLOSE_TIMEOUT = 5.0  # s a worker gets to leave after "close" before it is killed
 PACKAGE_ROOT = str(Path(__file__).resolve().parent.parent)  # the workers import this acsla
-Layout = dict[str, tuple[tuple[int, ...], str]]  # observation key -> (shape, dtype) of a slice's array
+Layout = dict[str, tuple[tuple[int, ...], str]]  # observation key -> (shape, dtype)
 
 
 class EnvWorkerError(RuntimeError):
@@ -122,61 +125,87 @@ def split(num_envs: int, processes: int) -> list[range]:
     return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
-class EnvWorkers:
-    """`processes` workers, each serving a ScenarioBatch over one slice of the `num_envs` scenarios."""
+class SplitBatch:
+    """The `num_envs` scenarios split over `processes` processes: slice 0 in this one (the
+    driver), each other slice in a worker. The driver steps its own slice while the workers step
+    theirs, so the workers' messages travel while it computes, and on 2 cores no process waits
+    idle for the others (measured against `processes` workers and an idle driver: see README)."""
 
     def __init__(self, scenario, num_envs: int, seed: int, processes: int):
+        if processes < 2:
+            raise ValueError(f"SplitBatch needs 2 processes or more (1 is a plain ScenarioBatch), got {processes}")
         self.slices = split(num_envs, processes)
         self.processes, self.conns = [], []
         self._finalizer = weakref.finalize(self, _shutdown, self.processes, self.conns)
         self._broken: str | None = None
         try:
-            for indices in self.slices:
+            for indices in self.slices[1:]:
                 process, conn = _start(scenario, indices, seed)
                 self.processes.append(process)
                 self.conns.append(conn)
-            first = self._gather()[0]  # each worker's observation layout, once its slice is built
+            self.local = ScenarioBatch(scenario, self.slices[0], seed)  # while the workers build theirs
+            self._gather()  # each worker's observation layout: its slice is built
         except BaseException:
             self.close()
             raise
-        self.layout: Layout = {key: ((num_envs, *shape[1:]), dtype) for key, (shape, dtype) in first.items()}  # the whole batch's
+
+    def observation_layout(self) -> Layout:
+        """The whole batch's (B, N, ...) observation shapes and dtypes."""
+        return {key: ((self.slices[-1].stop, *shape[1:]), dtype) for key, (shape, dtype) in self.local.observation_layout().items()}
 
     @property
     def pids(self) -> list[int]:
+        """The workers' process ids."""
         return [p.pid for p in self.processes]
 
     def call(self, method: str, *args) -> Any:
         """ScenarioBatch.`method` on every slice: numpy arguments are split along their first axis
-        (the batch), others go to every worker; array results are joined along the batch,
+        (the batch), others go to every slice; array results are joined along the batch,
         dictionaries key by key, and None stays None."""
         if self._broken is not None:
             raise EnvWorkerError(self._broken)
-        for k, (conn, indices) in enumerate(zip(self.conns, self.slices)):
-            part = tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
+        for k, conn in enumerate(self.conns, start=1):
             try:
-                conn.send((method, part))
+                conn.send((method, self._part(k, args)))
             except OSError:
                 self._died(k)
-        return join(self._gather())
+        try:
+            local = getattr(self.local, method)(*self._part(0, args))
+        except BaseException:
+            self._drain()
+            raise
+        return join([local, *self._gather()])
+
+    def _part(self, k: int, args: tuple) -> tuple:
+        indices = self.slices[k]
+        return tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
 
     def _gather(self) -> list:
         """Every worker's reply to the last request; the first error, if any, raised after all
         have answered (so that the sockets stay in step)."""
         replies = []
-        for k, conn in enumerate(self.conns):
+        for k, conn in enumerate(self.conns, start=1):
             try:
                 replies.append(conn.recv())
             except (EOFError, OSError):
                 self._died(k)
-        for k, reply in enumerate(replies):
+        for k, reply in enumerate(replies, start=1):
             if reply[0] == "error":
                 err = reply[1]
                 err.add_note(f"raised in env worker {k} (scenarios {self._range(k)}):\n{reply[2]}")
                 raise err
         return [reply[1] for reply in replies]
 
+    def _drain(self) -> None:
+        """The workers' replies to a request that failed in this process, dropped (a dead worker
+        still marks the batch broken)."""
+        try:
+            self._gather()
+        except Exception:  # noqa: BLE001
+            pass
+
     def _died(self, k: int) -> None:
-        process = self.processes[k]
+        process = self.processes[k - 1]
         try:
             code = process.wait(1.0)
         except subprocess.TimeoutExpired:
@@ -193,7 +222,7 @@ class EnvWorkers:
 
 
 def join(parts: list) -> Any:
-    """The slices' results as one batch's (see EnvWorkers.call)."""
+    """The slices' results as one batch's (see SplitBatch.call)."""
     first = parts[0]
     if isinstance(first, dict):
         return {key: join([p[key] for p in parts]) for key in first}

@@ -1,9 +1,9 @@
 """A slice of the TorchRL env's B scenarios and what is done to them, in numpy only.
 
-The TorchRL env (acsla/torchrl_env.py) keeps its scenarios either here in the driver
-(`processes` 1) or split over worker processes that each hold one ScenarioBatch
-(acsla/env_workers.py). Both run this same code on the same seeds, so both give the same arrays;
-the env only joins the slices' results. Scenario b of the env is seeded `seed + b` (its global
+The TorchRL env (acsla/torchrl_env.py) keeps its scenarios in one ScenarioBatch in the driver
+(`processes` 1), or splits them into slices, one ScenarioBatch in the driver and one in each
+worker process (acsla/env_workers.py). Every slice runs this same code on the same seeds, so the
+joined results are the same arrays either way. Scenario b of the env is seeded `seed + b` (its global
 index), whichever slice holds it. Besides stepping, a slice runs the planners that label or fly
 the scenarios (the teacher, learning/teacher.py) where the task state lives.
 """

@@ -2,8 +2,8 @@
 
 TorchRL's per-step overhead is larger than our physics, so one env holds B independent searches
 (batch_size [B]). With `processes` 1 they live in this process (acsla/scenario_batch.py); with
-K > 1 they are split over K worker processes (acsla/env_workers.py), which step them in parallel
-and give the same arrays bit for bit. Keys follow TorchRL's multi-agent convention: the AUVs
+K > 1 they are split over this process and K - 1 worker processes (acsla/env_workers.py), which
+step them in parallel and give the same arrays bit for bit. Keys follow TorchRL's multi-agent convention: the AUVs
 form the group "agents" — ("agents", "observation", ...), ("agents", "action"),
 ("agents", "reward"), and every reward term under ("agents", "info", term) for logging — while
 "done" / "terminated" / "truncated" are shared by the team (k_max is a truncation).
@@ -52,13 +52,12 @@ class SearchEnv(EnvBase):
         self.processes = processes
         base = scenario.seed if seed is None else seed
         if processes == 1:
-            self._local, self._workers = ScenarioBatch(scenario, range(num_envs), base), None
-            layout = self._local.observation_layout()
+            self._local, self._split = ScenarioBatch(scenario, range(num_envs), base), None
         else:
-            from acsla.env_workers import EnvWorkers
+            from acsla.env_workers import SplitBatch
 
-            self._local, self._workers = None, EnvWorkers(scenario, num_envs, base, processes)
-            layout = self._workers.layout
+            self._local, self._split = None, SplitBatch(scenario, num_envs, base, processes)
+        layout = (self._split or self._local).observation_layout()
         self._entropies = np.full(num_envs, np.nan)  # the team maps' entropies, as of the last reset or step
         self.planner_generation = 0  # start_planners calls so far
         theta = scenario.team.max_turn
@@ -66,28 +65,28 @@ class SearchEnv(EnvBase):
         self._make_specs(layout)
 
     def _call(self, method: str, *args):
-        """ScenarioBatch.`method` over the whole batch, in this process or split over the workers."""
-        if self._workers is None:
+        """ScenarioBatch.`method` over the whole batch, in this process or split over processes."""
+        if self._split is None:
             return getattr(self._local, method)(*args)
-        return self._workers.call(method, *args)
+        return self._split.call(method, *args)
 
     @property
     def tasks(self) -> list:
         """The CooperativeSearch tasks themselves: in-process envs only (for tests and tools that
         inspect a scenario; the training code uses the env's methods)."""
-        if self._workers is not None:
-            raise RuntimeError(f"env.tasks: the scenarios live in {self.processes} worker processes (processes={self.processes}); use the env's methods (team_entropies, start_planners, ...)")
+        if self._split is not None:
+            raise RuntimeError(f"env.tasks: the scenarios are split over {self.processes} processes (processes={self.processes}); use the env's methods (team_entropies, start_planners, ...)")
         return self._local.tasks
 
     @property
     def worker_pids(self) -> list[int]:
-        """The worker processes' ids ([] in-process)."""
-        return [] if self._workers is None else self._workers.pids
+        """The worker processes' ids (processes - 1 of them)."""
+        return [] if self._split is None else self._split.pids
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        workers = self.__dict__.get("_workers")  # None in-process, absent if __init__ failed early
-        if workers is not None:
-            workers.close()
+        split = self.__dict__.get("_split")  # None in-process, absent if __init__ failed early
+        if split is not None:
+            split.close()
         super().close(raise_if_closed=raise_if_closed)
 
     def __enter__(self) -> SearchEnv:

@@ -108,11 +108,12 @@ def _trajectory(env, actions: str) -> list:
     return seen
 
 
-@pytest.mark.parametrize("actions", ["discrete", "continuous"])
-def test_worker_processes_give_the_in_process_trajectories_bit_for_bit(actions):
-    """env.processes: 3 scenarios split over 2 workers (2 + 1) see exactly what one process sees."""
+@pytest.mark.parametrize("actions, processes", [("discrete", 3), ("continuous", 2)])
+def test_worker_processes_give_the_in_process_trajectories_bit_for_bit(actions, processes):
+    """env.processes: 3 scenarios split over this process and 2 workers (1 + 1 + 1), or 1 worker
+    (2 + 1), see exactly what one process sees."""
     runs = []
-    for processes in (1, 2):
+    for processes in (1, processes):
         with make_torchrl_env("paper", num_envs=3, seed=5, actions=actions, processes=processes, **{"episode.k_max": 7}) as env:
             runs.append(_trajectory(env, actions))
             pids = env.worker_pids
@@ -148,19 +149,23 @@ def test_worker_processes_end_with_the_env_and_report_their_errors():
 
     env = make_torchrl_env("paper", num_envs=2, processes=2, **SHORT)
     pids = env.worker_pids
-    assert len(pids) == 2 and all(_alive(p) for p in pids)
-    with pytest.raises(RuntimeError, match="env.tasks: the scenarios live in 2 worker processes"):
+    assert len(pids) == 1 and _alive(pids[0])
+    with pytest.raises(RuntimeError, match="env.tasks: the scenarios are split over 2 processes"):
         env.tasks
-    with pytest.raises(RuntimeError, match="no planners") as err:  # raised in a worker, reaches the driver as itself
-        env.planner_turns()
-    assert "raised in env worker 0" in "".join(err.value.__notes__)
+    env.start_planners("random", 0)
+    with pytest.raises(IndexError) as err:  # the worker's slice of a mask that covers scenario 0 only: raised there, it reaches the driver as itself
+        env.restart_planners(np.array([True]))
+    assert "raised in env worker 1 (scenarios 1-1)" in "".join(err.value.__notes__)
     td = env.reset()
-    os.kill(pids[1], signal.SIGKILL)
+    os.kill(pids[0], signal.SIGKILL)
     td.set(("agents", "action"), torch.zeros((2, 4), dtype=torch.int64))
     with pytest.raises(EnvWorkerError, match=r"env worker 1 \(pid \d+, scenarios 1-1\) died"):
         env.step(td)
     with pytest.raises(EnvWorkerError, match="died"):  # and stays so
         env.reset()
+    env.close()
+    env = make_torchrl_env("paper", num_envs=2, processes=2, **SHORT)
+    pids = env.worker_pids
     env.close()
     assert _gone(pids, timeout=0.0)  # close() waits for the workers
     env = make_torchrl_env("paper", num_envs=2, processes=2, **SHORT)
@@ -172,7 +177,7 @@ def test_worker_processes_end_with_the_env_and_report_their_errors():
 
 def test_workers_of_a_killed_driver_exit():
     """A training run killed outright (SIGKILL: no atexit, no finalizers) leaves no workers behind."""
-    code = "import time, acsla; from acsla.env_workers import EnvWorkers; w = EnvWorkers(acsla.load_scenario('paper'), 2, 0, 2); print(*w.pids, flush=True); time.sleep(60)"
+    code = "import time, acsla; from acsla.env_workers import SplitBatch; b = SplitBatch(acsla.load_scenario('paper'), 3, 0, 3); print(*b.pids, flush=True); time.sleep(60)"
     driver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:
         pids = [int(p) for p in driver.stdout.readline().split()]

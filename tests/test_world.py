@@ -158,7 +158,7 @@ def test_bench_train_prints_the_speedup_line():
     lines = []
     figures = bench_train(load_scenario("paper"), batches=(1, 2), steps=2, updates=2, repeats=1, demonstration_steps=6, out=lines.append)
     assert lines[2].startswith("B=2/B=1 frames/s speed-up: ")
-    assert lines[3].startswith("B = 4: ") and "on 2 worker processes: ratio" in lines[3]
+    assert lines[3].startswith("B = 4: ") and "on 2 processes (env.processes=2): ratio" in lines[3]
     assert lines[4].startswith("DQN gradient updates") and lines[5].startswith("DDPG gradient updates")
     for name in ("frames_per_s_B2", "processes_ratio", "updates_per_s_dqn", "updates_per_s_ddpg", "pretrain_updates_per_s_dqn", "pretrain_updates_per_s_ddpg"):
         assert figures[name] > 0
