@@ -41,6 +41,15 @@ class Controller(Protocol):
         """Set the actuator controls from the current state."""
 
 
+def evenly_spaced(flat: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """A view of flat[index] for evenly spaced indices (one per hull: the world attaches the hulls
+    in order, so their joints, dofs and actuators form equal blocks). Writes reach MuJoCo's arrays."""
+    step = int(index[1] - index[0]) if len(index) > 1 else 1
+    if step <= 0 or not np.array_equal(index, index[0] + step * np.arange(len(index))):
+        raise ValueError(f"the hulls' entries {index.tolist()} are not evenly spaced")
+    return flat[index[0] : index[-1] + 1 : step]
+
+
 def auv_prefix(i: int) -> str:
     return f"auv{i}"
 
@@ -155,9 +164,14 @@ class WorldPhysics(dm_mujoco.Physics):
         self.yaw_split = ph.yaw_servo == "split"
         yaw = self.act["yaw"]
         self.yaw_torque_limit = m.actuator_forcerange[yaw, 1].copy()
-        # Raw views for the control ticks (dm_control's named wrappers cost more than the maths).
-        self._qpos, self._ctrl = self.data.ptr.qpos, self.data.ptr.ctrl
-        self._quat_index = self.qpos_adr[:, None] + np.arange(3, 7)
+        # Raw strided views for the control ticks: the hulls' joint, dof and actuator blocks are
+        # evenly spaced, so basic slices reach them without the copies of fancy indexing (on a
+        # few AUVs, indexing costs more than the maths).
+        d = self.data.ptr
+        self._ctrl = d.ctrl
+        self._quat = tuple(evenly_spaced(d.qpos, self.qpos_adr + k) for k in range(3, 7))  # views of w, x, y, z
+        self._z = evenly_spaced(d.qpos, self.qpos_adr + 2)
+        self._servo_ctrl = {kind: evenly_spaced(d.ctrl, index) for kind, index in self.act.items()}
         self._yaw_clamped = np.zeros(self.num_auvs, dtype=bool)
         self._yaw_target = np.zeros(self.num_auvs)
         self._unreleased_steps = 1
@@ -165,8 +179,10 @@ class WorldPhysics(dm_mujoco.Physics):
         if not self.yaw_split:
             return
         self.yaw_gain = m.actuator_gainprm[yaw, 0].copy()
-        self._dof_damping, self._qvel = m.ptr.dof_damping, self.data.ptr.qvel
-        self._dof_damping[self.yaw_dof] = self.yaw_gain
+        self._yaw_damping = evenly_spaced(m.ptr.dof_damping, self.yaw_dof)
+        self._yaw_rate = evenly_spaced(self.data.ptr.qvel, self.yaw_dof)
+        self._yaw_fluid = evenly_spaced(self.data.ptr.qfrc_fluid, self.yaw_dof)
+        self._yaw_damping[:] = self.yaw_gain
         data = mujoco.MjData(m.ptr)
         mujoco.mj_forward(m.ptr, data)
         mass = np.zeros((m.nv, m.nv))
@@ -225,7 +241,7 @@ class WorldPhysics(dm_mujoco.Physics):
         self._phase = 0
         self._yaw_clamped[:] = False
         if self.yaw_split and self._servos_on:
-            self._dof_damping[self.yaw_dof] = self.yaw_gain
+            self._yaw_damping[:] = self.yaw_gain
 
     # --- state, in the world frame (z up, surface at z = 0) ---------------------------------
     def auv_positions(self) -> np.ndarray:
@@ -239,11 +255,11 @@ class WorldPhysics(dm_mujoco.Physics):
     def auv_headings(self) -> np.ndarray:
         """(N,) yaw of the hull axis, radians, 0 along +x, counter-clockwise: atan2 of the body x
         axis' world y and x, read from the free joint's quaternion (current between mj_steps)."""
-        w, x, y, z = self._qpos[self._quat_index].T
+        w, x, y, z = self._quat
         return np.arctan2(2 * (x * y + w * z), w * w + x * x - y * y - z * z)
 
     def auv_depths(self) -> np.ndarray:
-        return -self._qpos[self.qpos_adr + 2]
+        return -self._z
 
     def auv_world_velocities(self) -> np.ndarray:
         """(N, 3) linear velocity of the hull centre in the world frame."""
@@ -279,19 +295,19 @@ class WorldPhysics(dm_mujoco.Physics):
 
     # --- actuators -------------------------------------------------------------------------
     def set_servo_setpoints(self, speed: np.ndarray, yaw_rate: np.ndarray, heave_rate: np.ndarray) -> None:
-        ctrl = self._ctrl
-        ctrl[self.act["surge"]] = speed
-        ctrl[self.act["heave"]] = heave_rate
+        ctrl = self._servo_ctrl
+        ctrl["surge"][:] = speed
+        ctrl["heave"][:] = heave_rate
         if self.yaw_split:
             self.command_yaw(yaw_rate)
         else:
-            ctrl[self.act["yaw"]] = yaw_rate
+            ctrl["yaw"][:] = yaw_rate
 
     def command_yaw(self, rate: np.ndarray) -> None:
         """Split yaw servo: a new setpoint clamps the servo where the velocity servo would (its
         error times kv beyond ±F): damping off, the motor at ±F, until _release_yaw."""
         self._yaw_target = np.asarray(rate, dtype=float)
-        error = self._yaw_target - self._qvel[self.yaw_dof]
+        error = self._yaw_target - self._yaw_rate
         self._yaw_clamped = self.yaw_gain * np.abs(error) >= self.yaw_torque_limit
         self._apply_yaw(np.sign(error))
         self._unreleased_steps = 1  # the first refined step tests the release
@@ -300,27 +316,29 @@ class WorldPhysics(dm_mujoco.Physics):
         """Unclamp every servo whose hull would reach (or pass) its setpoint within the next
         substep at the torque limit: from there the implicit gain holds it, as the velocity
         servo's own gain takes over once its error falls inside ±F / kv."""
-        d = self.data.ptr
-        error = self._yaw_target - self._qvel[self.yaw_dof]
+        error = self._yaw_target - self._yaw_rate
         direction = np.sign(error)
-        torque = d.qfrc_fluid[self.yaw_dof]
+        torque = self._yaw_fluid
         reach = self._clamped_timestep * np.maximum(self.yaw_torque_limit + direction * torque, 0.0) / self.yaw_inertia
-        self._yaw_clamped &= (np.abs(error) > reach) & (direction == np.sign(self._ctrl[self.act["yaw"]]))
-        self._apply_yaw(direction)
-        # Refined steps none of the clamped servos can finish in, with the fluid torque helping
-        # at most as much as now: they run as one call, with the release tests skipped that
-        # could not have released anything (the same trajectory, fewer Python calls).
+        size = np.abs(error)
         clamped = self._yaw_clamped
+        clamped &= (size > reach) & (direction == np.sign(self._servo_ctrl["yaw"]))
+        self._apply_yaw(direction)
+        # Refined steps none of the clamped servos can finish in run as one call, with the release
+        # tests skipped that could not have released anything (the same trajectory, fewer Python
+        # calls). The fluid torque opposes the yaw rate and grows with it, so a clamped hull's
+        # yaw acceleration only falls as it closes on its setpoint: `reach` bounds every coming
+        # step's (with a margin for the sway and roll coupling).
         if clamped.any():
-            fastest = self._clamped_timestep * (self.yaw_torque_limit[clamped] + np.abs(torque[clamped])) / self.yaw_inertia[clamped]
-            self._unreleased_steps = max(1, int(np.floor(0.8 * np.abs(error[clamped]) / fastest).min()) - 1)
+            soonest = np.min(np.ceil(0.95 * size / np.maximum(reach, 1e-12)) - 1, where=clamped, initial=np.inf)
+            self._unreleased_steps = max(1, int(min(soonest, 1e6)))
         else:
             self._unreleased_steps = CLAMPED_REFINE
 
     def _apply_yaw(self, direction: np.ndarray) -> None:
         clamped = self._yaw_clamped
-        self._dof_damping[self.yaw_dof] = np.where(clamped | (not self._servos_on), 0.0, self.yaw_gain)
-        self._ctrl[self.act["yaw"]] = np.where(clamped, direction * self.yaw_torque_limit / self.yaw_gain, self._yaw_target)
+        self._yaw_damping[:] = np.where(clamped, 0.0, self.yaw_gain) if self._servos_on else 0.0
+        self._servo_ctrl["yaw"][:] = np.where(clamped, direction * self.yaw_torque_limit / self.yaw_gain, self._yaw_target)
 
     def enable_actuator_group(self, group: int, enabled: bool) -> None:
         """Switch an actuator group on or off; the split yaw servo's damping goes with its group."""
@@ -331,7 +349,7 @@ class WorldPhysics(dm_mujoco.Physics):
             self._servos_on = enabled
             if self.yaw_split:
                 self._yaw_clamped[:] = False
-                self._dof_damping[self.yaw_dof] = self.yaw_gain if enabled else 0.0
+                self._yaw_damping[:] = self.yaw_gain if enabled else 0.0
 
     def seabed_contacts(self) -> int:
         """Contacts between any geom and the seabed or a rock (a hull touching the bottom)."""
