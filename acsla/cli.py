@@ -67,12 +67,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     script = runpy.run_path(str(paths.TRAIN / f"{args.algorithm}.py"))
     from acsla.folder_lock import hold
     from acsla.learning.checkpoint import CheckpointError
+    from acsla.learning.guard import TrainingDiverged
 
     try:
         with hold(Path(cfg.run.out), "run.out"):  # one run per run folder (checkpoints, logs)
             checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
     except CheckpointError as err:
         raise ConfigError("--resume", str(err)) from None
+    except TrainingDiverged as err:
+        print(f"acsla train: {err}", file=sys.stderr)
+        return 1
     print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/")
     return 0
 

@@ -112,6 +112,11 @@ def _convert(value: Any, tp: Any, field: str) -> Any:
     if tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string: take it as the number it is
+            try:
+                return float(value)
+            except ValueError:
+                pass
         raise ConfigError(field, f"expected a number, got {value!r}")
     if tp is str:
         if isinstance(value, str):

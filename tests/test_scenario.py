@@ -223,6 +223,7 @@ RULES = {
     "num_auvs-string": ({"team.num_auvs": "four"}, "team.num_auvs", "expected an integer"),
     "num_auvs-float": ({"team.num_auvs": 3.5}, "team.num_auvs", "expected an integer"),
     "speed-bool": ({"team.speed": True}, "team.speed", "expected a number"),
+    "speed-string": ({"team.speed": "fast"}, "team.speed", "expected a number"),
     "region-size-3-values": ({"region.size": [25.0, 25.0, 25.0]}, "region.size", "expected a list of 2 values, got 3"),
     "region-size-1-value": ({"region.size": [25.0]}, "region.size", "expected a list of 2 values, got 1"),
     "region-size-scalar": ({"region.size": 25.0}, "region.size", "expected a list"),

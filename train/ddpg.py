@@ -26,6 +26,7 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
+from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
@@ -48,7 +49,7 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher)
+    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -68,7 +69,10 @@ def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
         batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
         (no replayed batch) the actor only clones: its critic has not learned anything yet."""
         nonlocal updates
-        losses = gradient_step(batch, shown, teacher.weight_at(step))
+        try:
+            losses = gradient_step(batch, shown, teacher.weight_at(step))
+        except TrainingDiverged as err:
+            raise diverged(err, step, updates, checkpoint) from None
         updates += 1
         return losses
 

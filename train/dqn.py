@@ -27,6 +27,7 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
+from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.networks import InputShapes
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
@@ -49,7 +50,7 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, optimizer, qnet, teacher)
+    gradient_step = GradientStep(loss, target, optimizer, qnet, teacher, max_abs_q=cfg.run.max_abs_q)
     experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -66,7 +67,10 @@ def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
         """One gradient step: the TD loss on the replayed batch and the teacher's `shown` batch,
         plus the supervised term on whatever carries the teacher's labels."""
         nonlocal updates
-        value = gradient_step(batch, shown, teacher.weight_at(step))
+        try:
+            value = gradient_step(batch, shown, teacher.weight_at(step))
+        except TrainingDiverged as err:
+            raise diverged(err, step, updates, checkpoint) from None
         updates += 1
         return value
 

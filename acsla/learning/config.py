@@ -146,6 +146,7 @@ class RunSettings:
     best_min_accuracy: float = 0.99  # best.pt = the shortest eval search time at or above this accuracy
     out: str = "runs/dqn"
     logger: str = "csv"  # csv or tensorboard
+    max_abs_q: float = 1e6  # a gradient update whose |Q| exceeds this stops the run (divergence)
 
     def check(self, prefix: str) -> None:
         _positive(prefix, total_steps=self.total_steps, log_every=self.log_every, eval_every=self.eval_every, eval_episodes=self.eval_episodes, checkpoint_every=self.checkpoint_every)
@@ -153,6 +154,8 @@ class RunSettings:
             raise ConfigError(f"{prefix}.best_min_accuracy", f"must be in [0, 1], got {self.best_min_accuracy}")
         if self.logger not in ("csv", "tensorboard"):
             raise ConfigError(f"{prefix}.logger", f"must be csv or tensorboard, got {self.logger!r}")
+        if not self.max_abs_q > 0 or self.max_abs_q == float("inf"):
+            raise ConfigError(f"{prefix}.max_abs_q", f"must be a finite number > 0, got {self.max_abs_q}")
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ from torch import nn
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from acsla.learning.config import DDPGSettings, NetSettings, TeacherSettings
+from acsla.learning.guard import check_update
 from acsla.learning.dqn import net_config
 from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes
 from acsla.learning.sasf import agent_observations
@@ -44,10 +45,12 @@ class GradientStep:
     actor's loss reads the critic's state features off loss_value's pass (the same observations
     and weights: DDPGLoss.loss_actor runs the critic's encoder over them again, for the same
     value). One backward for all; gradients clipped to norm 10 for actor and critic apart (a
-    large critic gradient must not shrink the actor's), then the soft target update."""
+    large critic gradient must not shrink the actor's), then the soft target update. A non-finite
+    loss or a critic |Q| beyond `max_abs_q` raises TrainingDiverged before any weight moves."""
 
-    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, critic: Critic, cfg: DDPGSettings, teacher: TeacherSettings):
+    def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, critic: Critic, cfg: DDPGSettings, teacher: TeacherSettings, max_abs_q: float = float("inf")):
         self.loss, self.target, self.optimizers, self.actor, self.critic = loss, target, (actor_opt, critic_opt), actor, critic
+        self.max_abs_q = max_abs_q
         self.saturation_penalty = cfg.saturation_penalty
         self.features = LastOutput(critic.encoder)  # the critic's state features, as loss_value computed them
 
@@ -60,7 +63,7 @@ class GradientStep:
     def __call__(self, batch, shown, weight: float) -> dict[str, torch.Tensor]:
         parts = [b for b in (batch, shown) if b is not None]
         both = joined(parts)
-        loss_value, _ = self.loss.loss_value(both)
+        loss_value, values = self.loss.loss_value(both)
         features = self.features.take()
         pre = self.actor.pre_activation(**agent_observations(both, ("observation",)))
         total, out = loss_value, {"loss_value": loss_value.detach()}
@@ -74,6 +77,7 @@ class GradientStep:
         if labelled is not None:
             rows, expert = labelled
             total = total + weight * cloning_loss(torch.tanh(pre[rows]), expert)
+        check_update(total, values["pred_value"], self.max_abs_q)
         for opt in self.optimizers:
             opt.zero_grad()
         total.backward()

@@ -10,6 +10,7 @@ from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from acsla.learning.config import DQNSettings, NetSettings, TeacherSettings
+from acsla.learning.guard import check_update
 from acsla.learning.networks import OBS_KEYS, DuelingQNet, InputShapes, NetConfig
 from acsla.learning.teacher import LastOutput, imitation_loss, joined, labelled_rows
 
@@ -51,10 +52,12 @@ class GradientStep:
     """One gradient update of the Q-network (train/dqn.py's, and what `acsla bench train` times):
     the TD loss on the replayed batch and the teacher's shown batch joined, plus `weight` x the
     supervised term on the rows that carry the teacher's labels, whose Q-values come from the TD
-    loss's own pass over the joined batch; gradients clipped to norm 10, then the target schedule."""
+    loss's own pass over the joined batch; gradients clipped to norm 10, then the target schedule.
+    A non-finite loss or |Q| beyond `max_abs_q` raises TrainingDiverged before any weight moves."""
 
-    def __init__(self, loss: DQNLoss, target: TargetReset, optimizer: torch.optim.Optimizer, qnet: DuelingQNet, teacher: TeacherSettings):
+    def __init__(self, loss: DQNLoss, target: TargetReset, optimizer: torch.optim.Optimizer, qnet: DuelingQNet, teacher: TeacherSettings, max_abs_q: float = float("inf")):
         self.loss, self.target, self.optimizer, self.teacher = loss, target, optimizer, teacher
+        self.max_abs_q = max_abs_q
         self.q = LastOutput(qnet)  # Q(s, .) of the joined batch, as DQNLoss computed it
 
     def __call__(self, batch, shown, weight: float) -> torch.Tensor:
@@ -65,6 +68,7 @@ class GradientStep:
         if labelled is not None:
             rows, expert = labelled
             value = value + weight * imitation_loss(self.teacher.loss, q[rows], expert, self.teacher.margin)
+        check_update(value, q, self.max_abs_q)
         self.optimizer.zero_grad()
         value.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), 10.0)
