@@ -105,20 +105,33 @@ class Sonar:
     def candidates(self, origins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(AUV, cell) pairs inside the sensing radius and the cone, as two index arrays sorted by
         AUV, then cell. `origins` may be any points (M, 3): the planners ask about future ones."""
+        auv, cell, _ = self.footprint(origins)
+        return auv, cell
+
+    def footprint(self, origins: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The candidates and each pair's straight-line distance to the cell's seabed point (the
+        slant the cone test measures, equal to the norm of the pair's offset bit for bit)."""
         nx, ny = self.region.cells
         dx, dy = self.region.cell_size
         ix = np.floor(origins[:, 0] / dx).astype(int)[:, None] + self._reach[0]  # (M, Wx)
         iy = np.floor(origins[:, 1] / dy).astype(int)[:, None] + self._reach[1]  # (M, Wy)
         ix_ok, iy_ok = (ix >= 0) & (ix < nx), (iy >= 0) & (iy < ny)
-        ix, iy = np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1)
+        ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)  # np.clip costs more on these small arrays
         ex = (self._column_x[ix] - origins[:, :1])[:, None, :]  # (M, 1, Wx)
         ey = (self._row_y[iy] - origins[:, 1:2])[:, :, None]  # (M, Wy, 1)
         ez = self._floor[iy[:, :, None], ix[:, None, :]] - origins[:, 2, None, None]  # (M, Wy, Wx)
-        horizontal = np.hypot(ex, ey)
-        slant = np.sqrt(ex * ex + ey * ey + ez * ez)
-        inside = ix_ok[:, None, :] & iy_ok[:, :, None] & (horizontal <= self.sensing_radius) & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
+        square = ex * ex + ey * ey  # (M, Wy, Wx)
+        slant = np.sqrt(square + ez * ez)
+        # Within R_s horizontally, as hypot(ex, ey) <= R_s decides it: the squares decide the
+        # same wherever they are not within rounding of R_s^2, and hypot decides those few.
+        r2 = self.sensing_radius**2
+        within = square <= r2
+        close = np.abs(square - r2) <= 1e-9 * r2
+        if close.any():
+            within[close] = np.hypot(np.broadcast_to(ex, square.shape)[close], np.broadcast_to(ey, square.shape)[close]) <= self.sensing_radius
+        inside = ix_ok[:, None, :] & iy_ok[:, :, None] & within & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
         auv, row, column = np.nonzero(inside)
-        return auv, iy[auv, row] * nx + ix[auv, column]
+        return auv, iy[auv, row] * nx + ix[auv, column], slant[auv, row, column]
 
     def cast(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach.

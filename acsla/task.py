@@ -202,9 +202,7 @@ class CooperativeSearch(base.Task):
     def expected_footprint(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The sonar model without rays, for planning: (which origin, cell, p_d, p_f) at hypothetical
         sonar positions (M, 3). Occlusion is not predicted."""
-        sonar = self.world.sonar
-        origin, cell = sonar.candidates(positions)
-        ranges = np.linalg.norm(sonar.cell_points[cell] - positions[origin], axis=1)
+        origin, cell, ranges = self.world.sonar.footprint(positions)
         p_d, p_f = detection_probabilities(ranges, self.scenario.sonar)
         return origin, cell, p_d, p_f
 

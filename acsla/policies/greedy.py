@@ -17,12 +17,13 @@ from acsla.policies.base import steer, towards
 from acsla.task import CooperativeSearch, TeamView
 
 
-def look_information(P: np.ndarray, p_d: np.ndarray, p_f: np.ndarray) -> np.ndarray:
-    """Mutual information (nats) between θ_g and one look's outcome O."""
+def look_information(P: np.ndarray, p_d: np.ndarray, p_f: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+    """Mutual information (nats) between θ_g and one look's outcome O; `prior` is entropy(P) when
+    the caller has it (a planner gathers it from one entropy map instead of once per look)."""
     p1 = p_d * P + p_f * (1 - P)
     post1 = p_d * P / np.maximum(p1, 1e-300)
     post0 = (1 - p_d) * P / np.maximum(1 - p1, 1e-300)
-    return entropy(P) - p1 * entropy(post1) - (1 - p1) * entropy(post0)
+    return (entropy(P) if prior is None else prior) - p1 * entropy(post1) - (1 - p1) * entropy(post0)
 
 
 class GreedyInformation:
@@ -37,32 +38,33 @@ class GreedyInformation:
         self.cell_xy = task.world.sonar.cell_xy
         self.size = np.asarray(sc.region.size)
 
-    def _predicted_sonar(self, xy: np.ndarray, heading: float, sonar: np.ndarray) -> np.ndarray:
-        """(K, H, 3) sonar positions for every candidate turn over the horizon."""
+    def _predicted_sonar(self, xy: np.ndarray, heading: np.ndarray, sonar: np.ndarray) -> np.ndarray:
+        """(A, K, H, 3) sonar positions of A AUVs for every candidate turn over the horizon."""
         h = self.scenario.planners.greedy_horizon
-        ahead = np.hypot(*(sonar[:2] - xy))  # the sonar sits this far ahead of the hull centre
-        first = heading + self.turns / 2  # mid-turn heading over the first step
-        then = heading + self.turns
+        ahead = np.hypot(sonar[:, 0] - xy[:, 0], sonar[:, 1] - xy[:, 1])[:, None, None]  # the sonar sits this far ahead of the hull centre
+        first = heading[:, None] + self.turns / 2  # (A, K): mid-turn heading over the first step
+        then = (heading[:, None] + self.turns)[..., None]
         steps = np.arange(1, h + 1)
-        dx = self.travel * (np.cos(first)[:, None] + np.cos(then)[:, None] * (steps - 1)[None, :])
-        dy = self.travel * (np.sin(first)[:, None] + np.sin(then)[:, None] * (steps - 1)[None, :])
-        px = xy[0] + dx + ahead * np.cos(then)[:, None]
-        py = xy[1] + dy + ahead * np.sin(then)[:, None]
-        return np.stack([px, py, np.full_like(px, sonar[2])], axis=-1)
+        dx = self.travel * (np.cos(first)[..., None] + np.cos(then) * (steps - 1))
+        dy = self.travel * (np.sin(first)[..., None] + np.sin(then) * (steps - 1))
+        px = xy[:, 0, None, None] + dx + ahead * np.cos(then)
+        py = xy[:, 1, None, None] + dy + ahead * np.sin(then)
+        return np.stack([px, py, np.broadcast_to(sonar[:, 2, None, None], px.shape)], axis=-1)
 
     def act(self, view: TeamView) -> np.ndarray:
         sc = self.scenario
         n, c = view.P.shape
-        k = len(self.turns)
+        k, horizon = len(self.turns), sc.planners.greedy_horizon
         sonar = view.sonars
         claimed = np.zeros(c, dtype=bool)
         desired = view.headings.copy()
         undecided = (view.P > sc.belief.p_minus) & (view.P < sc.belief.p_plus)
+        prior = entropy(view.P)  # (N, cells), gathered per look below
         active = np.flatnonzero(view.active)
         if active.size == 0:
             return steer(view, desired, sc)
         # Every active AUV's predicted looks in one footprint query (claims do not change them).
-        points = np.stack([self._predicted_sonar(view.positions[i, :2], view.headings[i], sonar[i]) for i in active])  # (A, K, H, 3)
+        points = self._predicted_sonar(view.positions[active, :2], view.headings[active], sonar[active])  # (A, K, H, 3)
         origin, cells, p_ds, p_fs = self.task.expected_footprint(points.reshape(-1, 3))
         looks = points.shape[1] * points.shape[2]
         bounds = np.searchsorted(origin, np.arange(len(active) + 1) * looks)
@@ -70,9 +72,10 @@ class GreedyInformation:
         for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims cells for the next
             part = slice(bounds[a], bounds[a + 1])
             cell, p_d, p_f = cells[part], p_ds[part], p_fs[part]
-            info = np.where(claimed[cell], 0.0, look_information(view.P[i, cell], p_d, p_f))
-            best = np.zeros((k, c))
-            np.maximum.at(best, ((origin[part] - a * looks) // sc.planners.greedy_horizon, cell), info)
+            info = np.where(claimed[cell], 0.0, look_information(view.P[i, cell], p_d, p_f, prior[i, cell]))
+            best = np.zeros(k * c)  # each turn's best look per cell, on a flat index (ufunc.at is many times faster on one)
+            np.maximum.at(best, (origin[part] - a * looks) // horizon * c + cell, info)
+            best = best.reshape(k, c)
             gain = np.where(inside[a], best.sum(axis=1), -np.inf)
             choice = int(gain.argmax())
             if gain[choice] >= sc.planners.greedy_min_gain:
