@@ -21,6 +21,11 @@ def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's seed; evaluate: episode e uses seed + e)")
 
 
+def _backend_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", choices=["local", "ray"], default="local", help="local: a process pool on this machine (default); ray: Ray workers (docs/cluster.md)")
+    parser.add_argument("--address", default=None, metavar="auto|HOST:PORT", help="with --backend ray: the cluster to join (auto: the one this node is in; default: start a local Ray instance of --workers CPUs)")
+
+
 def _load(args: argparse.Namespace):
     from acsla.scenario import load_scenario
 
@@ -201,6 +206,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from acsla import sweep
+
+    grid = sweep.load_grid(args.grid)  # every cell validated before anything starts
+    sweep.run(grid, Path(args.out), args.backend, args.address, args.workers)
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job: train the demo config, evaluate it against the baselines, show the team."""
     import contextlib
@@ -283,10 +296,16 @@ def make_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
     evaluate.add_argument("--out", default="results", help="output folder; a rerun resumes what is there (default: results)")
     evaluate.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
-    evaluate.add_argument("--backend", choices=["local", "ray"], default="local", help="local: a process pool on this machine (default); ray: Ray workers (docs/cluster.md)")
-    evaluate.add_argument("--address", default=None, metavar="auto|HOST:PORT", help="with --backend ray: the cluster to join (auto: the one this node is in; default: start a local Ray instance of --workers CPUs)")
+    _backend_args(evaluate)
     evaluate.add_argument("--no-progress", action="store_true")
     evaluate.set_defaults(func=cmd_evaluate)
+
+    sweep = sub.add_parser("sweep", help="a grid of scenario overrides (team sizes, fusion modes, reward weights, ...): one evaluate or train folder per cell, and a summary table")
+    sweep.add_argument("--grid", required=True, help="the grid's YAML file (or the name of one in train/, e.g. ablation_grid.yaml)")
+    sweep.add_argument("--out", default="runs/sweep", help="output folder: one folder per cell, summary.csv and summary.md; a rerun skips finished cells and resumes the others (default: runs/sweep)")
+    sweep.add_argument("--workers", type=int, default=2, help="cells run at once, one worker each (default: 2)")
+    _backend_args(sweep)
+    sweep.set_defaults(func=cmd_sweep)
 
     demo = sub.add_parser("demo", help="the main job: train the demo DQN, evaluate it against the baselines, render the trained team")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")

@@ -21,6 +21,17 @@ def preset(request) -> str:
     return request.param
 
 
+@pytest.fixture(scope="session")
+def ray_session():
+    """A local Ray instance of 2 CPUs for the session (tests/test_cluster.py, tests/test_sweep.py;
+    the CLI uses it instead of starting its own). Without ray installed its tests are skipped."""
+    ray = pytest.importorskip("ray")
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
+    yield ray
+    ray.shutdown()
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(1234)

@@ -24,16 +24,6 @@ ARGS = ["--scenario", "small", "--set", f"episode.k_max={K_MAX}", "--policy", *P
 WALL = ("wall",)  # columns that time a run rather than describe it (none yet) are left out of comparisons
 
 
-@pytest.fixture(scope="session")
-def ray_session():
-    """A local Ray instance of 2 CPUs for the session (the CLI uses it instead of starting its own)."""
-    ray = pytest.importorskip("ray")
-    if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
-    yield ray
-    ray.shutdown()
-
-
 def scenario():
     return load_scenario("small", **{"episode.k_max": K_MAX})
 
