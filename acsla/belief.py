@@ -7,6 +7,8 @@ revised. Every function takes arrays with any leading batch shape (..., AUVs, ce
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from acsla.sonar import SonarScan
@@ -22,6 +24,32 @@ def probability(L: np.ndarray) -> np.ndarray:
     L = np.asarray(L, dtype=float)
     e = np.exp(-np.abs(L))
     return np.where(L >= 0, e, 1.0) / (1 + e)  # e / (1 + e) or 1 / (1 + e), one division
+
+
+class CellwiseCache:
+    """f(x) for elementwise functions f, recomputed only on the cells where x changed since the
+    last call: the same bits as f over the whole array (each cell's value depends on that cell
+    only), at the cost of the changed cells (a map changes on a tenth of its cells a step). The
+    values returned are read-only and shared with the cache."""
+
+    def __init__(self, *functions: Callable[[np.ndarray], np.ndarray]):
+        self.functions = functions
+        self._x: np.ndarray | None = None
+        self._values: tuple[np.ndarray, ...] = ()
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        if self._x is None or self._x.shape != x.shape:
+            values = tuple(f(x) for f in self.functions)
+        else:
+            changed = np.flatnonzero(x != self._x)
+            at = np.take(x, changed)
+            values = tuple(v.copy() for v in self._values)
+            for v, f in zip(values, self.functions):
+                np.put(v, changed, f(at))
+        for v in values:
+            v.setflags(write=False)
+        self._x, self._values = x.copy(), values
+        return values
 
 
 def increment(outcome: np.ndarray, p_d: np.ndarray, p_f: np.ndarray) -> np.ndarray:

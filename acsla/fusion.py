@@ -62,19 +62,33 @@ def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, n
     return np.where(real, order, pad), real
 
 
+class Links:
+    """One hearing pattern's tables (teams keep their links for many steps, so TeamBelief builds
+    these once per pattern): `heard` as floats for formula 13's product, and the heard others of
+    each AUV (`others`, `real`: heard_table padded with the AUV itself)."""
+
+    def __init__(self, heard: np.ndarray):
+        n = len(heard)
+        self.weights = heard.astype(float)
+        self.others, self.real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None])
+        for table in (self.weights, self.others, self.real):
+            table.setflags(write=False)
+
+
 def _clamp(L: np.ndarray, l_max: float) -> np.ndarray:
     """np.clip(L, -l_max, l_max), in place, without np.clip's overhead (the same values)."""
     np.maximum(L, -l_max, out=L)
     return np.minimum(L, l_max, out=L)
 
 
-def heard_sum(heard: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there). Larger ones:
-    over the nonzero increments only, (links x looks) work instead of (N x N x cells), added in
-    ascending j, as BLAS adds them for N <= 8."""
+def heard_sum(heard: np.ndarray, q: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there; `weights`:
+    heard as floats, if the caller has them). Larger ones: over the nonzero increments only,
+    (links x looks) work instead of (N x N x cells), added in ascending j, as BLAS adds them for
+    N <= 8."""
     n, c = q.shape
     if n <= DENSE_SUM_UP_TO:
-        return heard.astype(float) @ q
+        return (heard.astype(float) if weights is None else weights) @ q
     j, cell = np.nonzero(q)  # by originator j
     value = q[j, cell]
     look, i = np.nonzero(heard[:, j].T)  # every (look, listener), by look: ascending j per target
@@ -92,12 +106,14 @@ class TeamBelief:
         self.l_max = l_max
         self.prior = prior_log_odds
         self._own = np.arange(num_auvs)
+        self._links: dict[bytes, Links] = {}  # hearing pattern -> its tables
         self.reset()
 
     def reset(self) -> None:
         self.L = np.full((self.n, self.c), self.prior)
         self.stamp = np.full((self.n, self.c), NEVER, dtype=np.int64)
-        self.heard_others = heard_table(np.zeros((self.n, self.n), dtype=bool), self._own[:, None])
+        links = self.links(np.eye(self.n, dtype=bool))
+        self.heard_others = links.others, links.real
         if self.mode == "exact_once":
             self.evidence = np.zeros((self.n, self.n, self.c))  # [holder, originator, cell]
             self.evidence_step = np.full((self.n, self.n), NEVER, dtype=np.int64)
@@ -106,14 +122,26 @@ class TeamBelief:
     def P(self) -> np.ndarray:
         return probability(self.L)
 
+    def links(self, heard: np.ndarray) -> Links:
+        """The tables of this hearing pattern, built on its first step (at most 4096 kept)."""
+        key = heard.tobytes()
+        links = self._links.get(key)
+        if links is None:
+            if len(self._links) >= 4096:
+                self._links.clear()
+            links = self._links[key] = Links(heard)
+        return links
+
     def update(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """One step: own observations (Rule 1), then one round of sharing with who was heard."""
         self.stamp[observed] = step  # Rule 1
         # The heard others of each AUV, padded with itself; the observation layer reuses the table.
-        others, _ = self.heard_others = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])
+        links = self.links(heard)
+        others = links.others
+        self.heard_others = others, links.real
         their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
-            self._consensus(q, heard, others, their_stamps)
+            self._consensus(q, heard, links, their_stamps)
         elif self.n <= DENSE_SUM_UP_TO:  # small teams: whole arrays beat the bookkeeping
             self._exact_once_dense(q, observed, heard, step)
         else:
@@ -122,13 +150,17 @@ class TeamBelief:
         if others.shape[1]:
             self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
 
-    def _consensus(self, q: np.ndarray, heard: np.ndarray, others: np.ndarray, their_stamps: np.ndarray) -> None:
-        L = self.L + heard_sum(heard, q)  # formula 13, own increment included (i in N_i)
-        if others.shape[1]:
+    def _consensus(self, q: np.ndarray, heard: np.ndarray, links: Links, their_stamps: np.ndarray) -> None:
+        L = self.L + heard_sum(heard, q, links.weights)  # formula 13, own increment included (i in N_i)
+        if links.others.shape[1]:
             # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
-            # padded slot is i itself, whose difference is 0
-            differ = their_stamps != self.stamp[:, None, :]
-            L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
+            # padded slot is i itself, whose difference is 0. In place, the products in the
+            # dense formula's order: (1/N) * (differ * (L_j - L_i)).
+            mixed = L[links.others]
+            mixed -= L[:, None, :]
+            mixed *= their_stamps != self.stamp[:, None, :]
+            mixed *= 1.0 / self.n
+            L += mixed.sum(axis=1)
         self.L = _clamp(L, self.l_max)
 
     def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from acsla.belief import entropy
+from acsla.belief import CellwiseCache, entropy
 
 
 def team_map(P: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -53,9 +53,10 @@ class EpisodeMetrics:
     entropy: list[float] = field(default_factory=list)
     collisions: int = 0  # (pair, step) events closer than R_a
     steps_to_all_targets: int | None = None  # first step at which every true target was declared
+    _entropy_cells: CellwiseCache = field(default_factory=lambda: CellwiseCache(entropy), repr=False)  # of P̄, where it changed
 
     def record(self, step: int, P_bar: np.ndarray, distances: np.ndarray) -> None:
-        self.entropy.append(team_entropy(P_bar))
+        self.entropy.append(float(self._entropy_cells(P_bar)[0].sum()))  # team_entropy(P_bar)
         self.collisions += int(np.count_nonzero((distances < self.avoid_radius) & _upper(len(distances))))
         if self.steps_to_all_targets is None and (P_bar[self.true_cells] > self.p_plus).all():
             self.steps_to_all_targets = step

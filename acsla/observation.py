@@ -12,10 +12,60 @@ def gaussian_bumps(centres: np.ndarray, grid_x: np.ndarray, grid_y: np.ndarray, 
     """(M, H, W) maps with a unit Gaussian at each centre (grid coordinates in the same units)."""
     dx = grid_x[None, None, :] - centres[:, 0, None, None]
     dy = grid_y[None, :, None] - centres[:, 1, None, None]
-    return np.exp((dx**2 + dy**2) / -(2 * sigma**2))  # the sign on the divisor: the same bits, one pass fewer
+    dx *= dx  # x**2 is x * x
+    dy *= dy
+    exponent = dx + dy
+    exponent /= -(2 * sigma**2)  # the sign on the divisor: the same bits, one pass fewer
+    return np.exp(exponent, out=exponent)
 
 
 EGO_CHANNELS = ("uncertainty", "undecided", "inside", "teammates")
+
+# A bump placed this far (in sigmas) from every grid point is exp(-(50^2)/2) = 0.0 exactly: slots
+# that must not show (padding, out of range) go there instead of being masked after the exp.
+FAR_SIGMAS = 50.0
+
+
+def float32_zero_below(terms: int) -> float:
+    """An exponent below which `terms` Gaussian terms sum to less than 2^-150, which float32 rounds
+    to 0 (with a margin for exp's last-bit error): those sums need not be computed."""
+    return math.log(2.0**-150 / max(terms, 1)) - 0.5
+
+
+class _EgoTables:
+    """Per team size: the buffers of the egocentric sampling (built once per size).
+
+    The samples' map coordinates come from one small matrix product per AUV and axis, laid out
+    sample-major (N, m, m, S, S): row (a, b, r) of the left factor is [per-row term, one-hot b],
+    the right factor's rows are [ones, per-column term of b]; each product is one exact sum of a
+    per-row and a per-column term (the other products are exact zeros), the sum the reference
+    forms. The per-cell channels live in maps with a frame wide enough that no sample of an AUV
+    inside the region (with a margin) falls past it, so the indices need no clipping."""
+
+    def __init__(self, b: "ObservationBuilder", n: int):
+        m, s = b.ego_offsets.shape
+        self.k = m * m
+        cell = min(b.cell_size)
+        reach = math.hypot(np.abs(b.ego_offsets).max(), np.abs(b.ego_offsets).max())  # |ahead cos - left sin| at most
+        self.margin = 2.0 * cell  # AUVs this far outside the region still need no clipping (the
+        # check below takes the smaller side for both axes: a region longer in x clips sooner)
+        self.F = F = int(math.ceil((reach + self.margin) / cell)) + 2
+        self.rows, self.cols = b.ny + 2 * F, b.nx + 2 * F
+        self.lhs = np.zeros((2, n, m, m, s, 1 + m))
+        self.lhs[..., 1:] = np.eye(m)[None, None, None, :, None, :]  # one-hot b
+        self.rhs = np.ones((2, n, 1, 1, 1 + m, s))
+        self.base = (np.arange(n) * (self.rows * self.cols) + F * self.cols + F).astype(np.int32)[:, None, None, None, None]
+        # Per cell: 4P(1-P) (real part) and undecided + (k + 1) inside (imaginary part): one gather
+        # fetches both, and a view cell's sum over its k samples holds both counts.
+        self.cells = np.zeros((n, self.rows, self.cols), dtype=complex)
+        self.window = (slice(None), slice(F, F + b.ny), slice(F, F + b.nx))
+        self.cells.imag[self.window] = self.k + 1
+        counts = np.arange(self.k * (self.k + 2) + 1)
+        self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
+        self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
+        self.low, self.high = -self.margin, min(b.nx * b.cell_size[0], b.ny * b.cell_size[1]) + self.margin  # per axis at most
+        self.turn = np.empty((2, n))  # cos, sin
+        self.rotated = np.empty((2, n))  # -sin, cos
 
 
 class ObservationBuilder:
@@ -36,7 +86,7 @@ class ObservationBuilder:
         # cell averages m x m samples of the map so that no map cell is skipped. A sample sits at
         # (centre of its view row + sub-offset a) ahead and (centre of its column + sub-offset b)
         # to the left, so its map point, x + ahead cos - left sin and y + ahead sin + left cos, is
-        # one sum of a per-row and a per-column term: (m, S) tables, broadcast to (m, m, S, S)
+        # one sum of a per-row and a per-column term: (m, S) tables, combined into (m, m, S, S)
         # samples stored sample-major (the mean over a cell's samples then adds whole blocks).
         self.ego_cells = ego_cells
         centres = (ego_cells / 2 - np.arange(ego_cells) - 0.5) * ego_resolution  # ahead / left, metres
@@ -46,14 +96,9 @@ class ObservationBuilder:
         self.ego_samples = m * m
         self.ego_centres = centres
         self.p_minus, self.p_plus = thresholds
-        # Per-cell maps of the channels with a one-cell frame around the region: a sample outside
-        # reads 0 uncertainty, not undecided, not inside, without a mask on every sample. The
-        # samples then only gather (the map channels cost O(cells), the samples O(view)).
-        self._frame = (self.ny + 2, self.nx + 2)
-        inside = np.zeros(self._frame)
-        inside[1:-1, 1:-1] = 1.0
-        self._framed_inside = inside.reshape(-1)
-        self._index_high = np.array([self.nx, self.ny], dtype=float)
+        self._far_cooperation = np.abs(offsets).max() + FAR_SIGMAS * self.neighbour_sigma
+        self._far_ego = math.sqrt(2.0) * (np.abs(centres).max() + FAR_SIGMAS * self.neighbour_sigma)  # far in every frame
+        self._ego_tables: dict[int, _EgoTables] = {}
 
     @property
     def ego_shape(self) -> tuple[int, int, int]:
@@ -70,71 +115,93 @@ class ObservationBuilder:
         n = len(positions)
         xy = positions[:, :2]
         position = gaussian_bumps(xy, self.centres_x, self.centres_y, self.position_sigma)
-        # Bumps only for the heard AUVs (a padded table, (N, K)), zeroed where they do not show.
+        # Bumps only for the heard AUVs (a padded table, (N, K)); a slot that does not show sits
+        # far away, where its bump is exactly 0.
         others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None]) if table is None else table
         rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
         shows = real & (np.abs(rel) <= self.half * min(self.cell_size)).all(axis=-1)
-        bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
-        if not shows.all():
-            bumps[~shows] = 0.0
+        placed = np.where(shows[..., None], rel, self._far_cooperation)
+        bumps = gaussian_bumps(placed.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
         cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
+        cos, sin = np.cos(headings), np.sin(headings)
         heading = np.empty((n, 2), dtype=np.float32)
-        heading[:, 0], heading[:, 1] = np.sin(headings), np.cos(headings)
+        heading[:, 0], heading[:, 1] = sin, cos
         return {
             "belief": P.reshape(n, self.ny, self.nx).astype(np.float32),
             "position": position.astype(np.float32),
             "cooperation": cooperation.astype(np.float32),
             "heading": heading,
-            "ego": self.egocentric(P, xy, headings, rel, real),
+            "ego": self.egocentric(P, xy, headings, rel, real, (cos, sin)),
         }
 
-    def _inside_maps(self, n: int) -> np.ndarray:
-        """1 inside the region, 0 on the frame, for n framed maps end to end (built once per n)."""
-        if len(self._framed_inside) != n * self._frame[0] * self._frame[1]:
-            self._framed_inside = np.tile(self._framed_inside[: self._frame[0] * self._frame[1]], n)
-        return self._framed_inside
-
-    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
+    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray, turn: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0
         outside the region); 1 if any map cell there is undecided (P- <= P <= P+: the episode waits
         for it, however faint its uncertainty); the share inside the region; bumps at heard
-        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`)."""
-        n, s, k = len(xy), self.ego_cells, self.ego_samples
-        rows, cols = self._frame
-        c, si = np.cos(headings), np.sin(headings)
-        # The samples' map cells, as whole numbers in floats (exact), x and y at once: (2, N, m, m, S, S)
-        ahead = self.ego_offsets[None, :, None, :, None]  # (1, m, 1, S, 1)
-        left = self.ego_offsets[None, None, :, None, :]  # (1, 1, m, 1, S)
-        turn = np.stack([c, si])[:, :, None, None, None, None]  # [cos, sin]
-        at = (xy.T[:, :, None, None, None, None] + ahead * turn) + left * (turn[::-1] * np.array([-1.0, 1.0])[:, None, None, None, None, None])
+        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`). `turn`: the
+        headings' (cos, sin), if the caller has them."""
+        n, s = len(xy), self.ego_cells
+        t = self._ego_tables.get(n)
+        if t is None:
+            t = self._ego_tables[n] = _EgoTables(self, n)
+        k = t.k
+        cs = t.turn
+        if turn is None:
+            np.cos(headings, out=cs[0])
+            np.sin(headings, out=cs[1])
+        else:
+            cs[0], cs[1] = turn
+        np.negative(cs[1], out=t.rotated[0])
+        t.rotated[1] = cs[0]
+        # The samples' map coordinates, x and y at once: (2, N, m, m, S, S)
+        lhs = t.lhs[..., 0]  # per row: x + ahead cos, y + ahead sin (the same for every b)
+        np.multiply(self.ego_offsets[:, None, :], cs[:, :, None, None, None], out=lhs)
+        lhs += xy.T[:, :, None, None, None]
+        np.multiply(self.ego_offsets, t.rotated[:, :, None, None], out=t.rhs[:, :, 0, 0, 1:])  # per column: -left sin, left cos
+        at = np.matmul(t.lhs, t.rhs)
         if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
             at /= self.cell_size[:, None, None, None, None, None]
         np.floor(at, out=at)
-        np.maximum(at, -1.0, out=at)  # outside the region: onto the frame
-        np.minimum(at, self._index_high[:, None, None, None, None, None], out=at)
-        # index into the N framed maps, laid end to end (whole numbers: exact in floats)
-        base = (np.arange(n) * (rows * cols) + (cols + 1)).astype(float)[:, None, None, None, None]
-        flat = (at[1] * cols + (at[0] + base)).reshape(n, -1).astype(np.intp)
-        framed = np.zeros((2, n, rows, cols))
+        if xy.min() < t.low or xy.max() > t.high:  # far outside: onto the frame
+            np.maximum(at, -t.F, out=at)
+            np.minimum(at, (np.array([self.nx, self.ny]) + (t.F - 1))[:, None, None, None, None, None], out=at)
+        cell = at.astype(np.int32)  # whole numbers, well inside int32
+        flat = cell[1] * t.cols
+        flat += cell[0]
+        flat += t.base
+        flat = flat.astype(np.intp)  # (N, m, m, S, S): index into the N framed maps, end to end
         inner = P.reshape(n, self.ny, self.nx)
-        framed[0, :, 1:-1, 1:-1] = 4.0 * inner * (1.0 - inner)
-        framed[1, :, 1:-1, 1:-1] = (inner >= self.p_minus) & (inner <= self.p_plus)
-        framed = framed.reshape(2, -1)
-        blocks = (n, k, s, s)
+        window = t.cells[t.window]
+        window.real = 4.0 * inner * (1.0 - inner)
+        window.imag = ((inner >= self.p_minus) & (inner <= self.p_plus)) + (k + 1.0)
         out = np.empty((n, 4, s, s), dtype=np.float32)
-        uncertainty = np.take(framed[0], flat)
-        if k < 8:
-            out[:, 0] = uncertainty.reshape(blocks).sum(axis=1) / k  # block by block, as np.mean adds them
+        samples = np.take(t.cells, flat)
+        if k < 8:  # block by block, as np.mean adds them (a complex sum adds the real parts alike)
+            sums = samples.reshape(n, k, s, s).sum(axis=1)
+            np.divide(sums.real, k, out=out[:, 0])
         else:  # np.mean adds 8 or more in a tree: take the mean the same way
-            out[:, 0] = np.ascontiguousarray(uncertainty.reshape(n, k, s * s).transpose(0, 2, 1)).mean(-1).reshape(n, s, s)
-        out[:, 1] = np.take(framed[1], flat).reshape(blocks).max(axis=1)
-        out[:, 2] = np.take(self._inside_maps(n), flat).reshape(blocks).sum(axis=1) / k
-        c, si = c[:, None], si[:, None]
+            out[:, 0] = np.ascontiguousarray(samples.real.reshape(n, k, s * s).transpose(0, 2, 1)).mean(-1).reshape(n, s, s)
+            sums = samples.reshape(n, k, s, s).sum(axis=1)
+        counts = sums.imag.astype(np.intp)  # undecided + (k + 1) inside, whole numbers
+        np.take(t.undecided, counts, out=out[:, 1])
+        np.take(t.inside, counts, out=out[:, 2])
+        out[:, 3] = self._teammates(rel, real, cs[0][:, None], cs[1][:, None])
+        return out
+
+    def _teammates(self, rel: np.ndarray, real: np.ndarray, c: np.ndarray, si: np.ndarray) -> np.ndarray:
+        """(N, S, S) float64: the sum of the heard teammates' bumps on the view, in ascending j.
+        Only view cells where some bump reaches float32 are computed; elsewhere the sum rounds to
+        0 in float32 anyway."""
+        n, s = len(rel), self.ego_cells
+        if rel.shape[1] == 0:
+            return np.zeros((n, s, s))
+        rel = np.where(real[..., None], rel, self._far_ego)  # padding: far away, in any frame
         ahead = rel[..., 0] * c + rel[..., 1] * si  # [i, k]: the heard AUV's place in i's frame
         left = -rel[..., 0] * si + rel[..., 1] * c
         # exp(-(a + b) / 2σ²) with the sign on the divisor (the same bits)
-        bumps = np.exp(((self.ego_centres[None, None, :, None] - ahead[..., None, None]) ** 2 + (self.ego_centres[None, None, None, :] - left[..., None, None]) ** 2) / -(2 * self.neighbour_sigma**2))
-        if not real.all():
-            bumps[~real] = 0.0
-        out[:, 3] = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
-        return out
+        exponent = (self.ego_centres[None, None, :, None] - ahead[..., None, None]) ** 2 + (self.ego_centres[None, None, None, :] - left[..., None, None]) ** 2
+        exponent /= -(2 * self.neighbour_sigma**2)
+        shown = exponent.max(axis=1) >= float32_zero_below(rel.shape[1])
+        bumps = np.zeros_like(exponent)
+        np.exp(exponent, out=bumps, where=shown[:, None])
+        return bumps.sum(axis=1)

@@ -47,7 +47,12 @@ def time_bonus(k_end: int, k_max: int, cfg: Reward) -> float:
 
 def uncertainty(L: np.ndarray, beta_eta: float) -> np.ndarray:
     """η = mean_g exp(-β_η |L|): 1 for a blank map, -> 0 as every cell is decided."""
-    return np.exp(-beta_eta * np.abs(L)).mean(axis=-1)
+    return uncertainty_cells(L, beta_eta).mean(axis=-1)
+
+
+def uncertainty_cells(L: np.ndarray, beta_eta: float) -> np.ndarray:
+    """exp(-β_η |L|) per cell, η's terms (elementwise: a cache may recompute only changed cells)."""
+    return np.exp(-beta_eta * np.abs(L))
 
 
 def uncertainty_reduction(eta_prev: np.ndarray, eta: np.ndarray) -> np.ndarray:

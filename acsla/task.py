@@ -7,6 +7,7 @@ decided (terminal, discount 0) or at k_max (truncation, discount 1).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -16,7 +17,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from acsla import reward as R
-from acsla.belief import log_odds, scan_increments
+from acsla.belief import CellwiseCache, log_odds, probability, scan_increments
 from acsla.fusion import TeamBelief, neighbours
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
 from acsla.observation import ObservationBuilder
@@ -58,6 +59,10 @@ class CooperativeSearch(base.Task):
         self._dropouts: dict[int, list[int]] = {}  # step -> the AUVs failing before it
         for d in scenario.fusion.dropouts:
             self._dropouts.setdefault(d.step, []).append(d.auv)
+        # P and η's terms of the fused maps (and of the own-scan maps, if credited), per cell,
+        # recomputed where a map changed: one call per step shared by reward, metrics, observation
+        cells = functools.partial(R.uncertainty_cells, beta_eta=scenario.reward.beta_eta)
+        self._fused_cells, self._own_cells = CellwiseCache(probability, cells), CellwiseCache(cells)
         weights = R.weights(scenario.reward)
         self._weights = np.array([[weights[name]] for name in R.TERMS])  # (terms, 1), R.TERMS order
         self._reset_state()
@@ -79,8 +84,8 @@ class CooperativeSearch(base.Task):
         self.truncated = False
         self.last_scan: SonarScan | None = None
         self.heard = np.eye(self.num_auvs, dtype=bool)
-        self.P = self._probabilities()
-        self.eta = R.uncertainty(self.belief.L, self.scenario.reward.beta_eta)
+        self.P, self._eta_cells = self._fused_cells(self.belief.L)
+        self.eta = self._eta_cells.mean(axis=-1)
         self.raw_terms = {name: np.zeros(self.num_auvs) for name in R.TERMS}
         self.reward_terms = dict(self.raw_terms)
         self._reward = np.zeros(self.num_auvs)
@@ -108,12 +113,6 @@ class CooperativeSearch(base.Task):
         self._score(distances, active)
         self._rewards(P_prev, self.P, own, distances, active)
 
-    def _probabilities(self) -> np.ndarray:
-        """The maps' P, once per step (reward, observation and planners share it; read-only)."""
-        P = self.belief.P
-        P.setflags(write=False)
-        return P
-
     def _sense(self, scan: SonarScan) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Each AUV's increments and, if the reward credits them, its map after its own scan only."""
         q, observed = scan_increments(scan, self.num_auvs, self.num_cells)
@@ -125,7 +124,8 @@ class CooperativeSearch(base.Task):
         sc = self.scenario
         self.heard = neighbours(positions, sc.team.communication_radius, active, sc.fusion.link_loss, self.world.comms_rng, distances)
         self.belief.update(q, observed, self.heard, self.step)
-        self.P = self._probabilities()
+        # The maps' P, once per step (reward, observation and planners share it; read-only)
+        self.P, self._eta_cells = self._fused_cells(self.belief.L)
 
     def _score(self, distances: np.ndarray, active: np.ndarray) -> None:
         """Metrics and termination, on the team map."""
@@ -137,8 +137,8 @@ class CooperativeSearch(base.Task):
 
     def _rewards(self, P_prev: np.ndarray, P: np.ndarray, own: np.ndarray | None, distances: np.ndarray, active: np.ndarray) -> None:
         sc, n = self.scenario, self.num_auvs
-        eta = R.uncertainty(self.belief.L, sc.reward.beta_eta)
-        credited = eta if sc.reward.credit == "team" else R.uncertainty(own, sc.reward.beta_eta)
+        eta = self._eta_cells.mean(axis=-1)  # R.uncertainty of the fused maps
+        credited = eta if sc.reward.credit == "team" else self._own_cells(own)[0].mean(axis=-1)
         raw = np.zeros((len(R.TERMS), n))  # one row per term, R.TERMS order
         row = _TERM_ROW
         raw[row["declare"]] = R.new_declarations(P_prev, P, sc.belief.p_plus)
