@@ -38,16 +38,17 @@ class CellwiseCache:
         self._values: tuple[np.ndarray, ...] = ()
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        if self._x is None or self._x.shape != x.shape:
+        last = self._x
+        if last is None or last.shape != x.shape:
             values = tuple(f(x) for f in self.functions)
         else:
-            changed = np.flatnonzero(x != self._x)
-            at = np.take(x, changed)
+            changed = (x != last).ravel().nonzero()[0]
+            at = x.take(changed)
             values = tuple(v.copy() for v in self._values)
             for v, f in zip(values, self.functions):
-                np.put(v, changed, f(at))
+                v.put(changed, f(at))
         for v in values:
-            v.setflags(write=False)
+            v.flags.writeable = False
         self._x, self._values = x.copy(), values
         return values
 

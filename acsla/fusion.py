@@ -36,10 +36,12 @@ def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_lo
     """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included).
     `distances`: pair_distances(positions) if the caller has them already."""
     d = pair_distances(positions) if distances is None else distances
-    heard = (d <= radius) & active[:, None] & active[None, :]
+    heard = d <= radius
+    if not active.all():
+        heard &= active[:, None] & active[None, :]
     if link_loss > 0:
         heard &= rng.random(heard.shape) >= link_loss
-    np.fill_diagonal(heard, True)
+    heard.ravel()[:: len(heard) + 1] = True  # the diagonal
     return heard
 
 

@@ -11,7 +11,8 @@ from acsla.belief import CellwiseCache, entropy
 
 def team_map(P: np.ndarray, active: np.ndarray) -> np.ndarray:
     """P̄: the mean of the working AUVs' maps (a failed AUV's frozen map would only drag it back)."""
-    return P.mean(axis=0) if active.all() or not active.any() else P[active].mean(axis=0)
+    chosen = P if active.all() or not active.any() else P[active]
+    return np.add.reduce(chosen, axis=0) / len(chosen)  # chosen.mean(axis=0), the same bits
 
 
 def team_entropy(P_bar: np.ndarray) -> float:

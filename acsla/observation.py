@@ -39,31 +39,25 @@ class _EgoTables:
     sample-major (N, m, m, S, S): row (a, b, r) of the left factor is [per-row term, one-hot b],
     the right factor's rows are [ones, per-column term of b]; each product is one exact sum of a
     per-row and a per-column term (the other products are exact zeros), the sum the reference
-    forms. The per-cell channels live in maps with a frame wide enough that no sample of an AUV
-    inside the region (with a margin) falls past it, so the indices need no clipping."""
+    forms. The per-cell channels live in maps with a one-cell frame, where a sample outside reads
+    0 uncertainty, not undecided, not inside: the samples then only gather."""
 
     def __init__(self, b: "ObservationBuilder", n: int):
         m, s = b.ego_offsets.shape
         self.k = m * m
-        cell = min(b.cell_size)
-        reach = math.hypot(np.abs(b.ego_offsets).max(), np.abs(b.ego_offsets).max())  # |ahead cos - left sin| at most
-        self.margin = 2.0 * cell  # AUVs this far outside the region still need no clipping (the
-        # check below takes the smaller side for both axes: a region longer in x clips sooner)
-        self.F = F = int(math.ceil((reach + self.margin) / cell)) + 2
-        self.rows, self.cols = b.ny + 2 * F, b.nx + 2 * F
+        self.rows, self.cols = b.ny + 2, b.nx + 2
         self.lhs = np.zeros((2, n, m, m, s, 1 + m))
         self.lhs[..., 1:] = np.eye(m)[None, None, None, :, None, :]  # one-hot b
         self.rhs = np.ones((2, n, 1, 1, 1 + m, s))
-        self.base = (np.arange(n) * (self.rows * self.cols) + F * self.cols + F).astype(np.int32)[:, None, None, None, None]
+        self.base = (np.arange(n) * (self.rows * self.cols) + self.cols + 1).astype(np.int32)[:, None, None, None, None]
         # Per cell: 4P(1-P) (real part) and undecided + (k + 1) inside (imaginary part): one gather
         # fetches both, and a view cell's sum over its k samples holds both counts.
         self.cells = np.zeros((n, self.rows, self.cols), dtype=complex)
-        self.window = (slice(None), slice(F, F + b.ny), slice(F, F + b.nx))
+        self.window = (slice(None), slice(1, -1), slice(1, -1))
         self.cells.imag[self.window] = self.k + 1
         counts = np.arange(self.k * (self.k + 2) + 1)
         self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
         self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
-        self.low, self.high = -self.margin, min(b.nx * b.cell_size[0], b.ny * b.cell_size[1]) + self.margin  # per axis at most
         self.turn = np.empty((2, n))  # cos, sin
         self.rotated = np.empty((2, n))  # -sin, cos
 
@@ -162,9 +156,9 @@ class ObservationBuilder:
         if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
             at /= self.cell_size[:, None, None, None, None, None]
         np.floor(at, out=at)
-        if xy.min() < t.low or xy.max() > t.high:  # far outside: onto the frame
-            np.maximum(at, -t.F, out=at)
-            np.minimum(at, (np.array([self.nx, self.ny]) + (t.F - 1))[:, None, None, None, None, None], out=at)
+        np.maximum(at, -1.0, out=at)  # outside the region: onto the frame
+        np.minimum(at[0], self.nx, out=at[0])
+        np.minimum(at[1], self.ny, out=at[1])
         cell = at.astype(np.int32)  # whole numbers, well inside int32
         flat = cell[1] * t.cols
         flat += cell[0]

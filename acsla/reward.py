@@ -14,7 +14,7 @@ TERMS = ("declare", "all_found", "missed", "dispersion", "collision", "time", "u
 
 def new_declarations(P_prev: np.ndarray, P: np.ndarray, p_plus: float) -> np.ndarray:
     """r_t1: cells of each AUV's map that crossed P+ this step."""
-    return ((P >= p_plus) & (P_prev < p_plus)).sum(axis=-1).astype(float)
+    return np.count_nonzero((P >= p_plus) & (P_prev < p_plus), axis=-1).astype(float)
 
 
 def end_of_search(P: np.ndarray, target_cells: np.ndarray, p_plus: float) -> tuple[np.ndarray, np.ndarray]:
@@ -27,16 +27,21 @@ def end_of_search(P: np.ndarray, target_cells: np.ndarray, p_plus: float) -> tup
 
 def dispersion(distances: np.ndarray, comm_radius: float, active: np.ndarray) -> np.ndarray:
     """1 - c_i, c_i the share of the other (active) AUVs within R_c of AUV i."""
-    others = max(int(active.sum()) - 1, 0)
-    if others == 0:
+    everyone = active.all()
+    others = (len(active) if everyone else int(active.sum())) - 1
+    if others <= 0:
         return np.ones(len(distances))
-    close = ((distances <= comm_radius) & active[None, :]).sum(axis=1)
-    return 1.0 - close / others
+    close = distances <= comm_radius
+    if not everyone:
+        close &= active[None, :]
+    return 1.0 - np.count_nonzero(close, axis=1) / others
 
 
 def collision(distances: np.ndarray, avoid_radius: float, floor: float) -> np.ndarray:
     """Formula 27 without its weight: -Σ_j 1/max(d_ij, floor)² over AUVs closer than R_a."""
     near = distances < avoid_radius
+    if not near.any():  # the usual case: -(a sum of +0.0) is -0.0
+        return np.full(len(distances), -0.0)
     return -np.where(near, 1.0 / np.maximum(distances, floor) ** 2, 0.0).sum(axis=1)
 
 
@@ -47,7 +52,12 @@ def time_bonus(k_end: int, k_max: int, cfg: Reward) -> float:
 
 def uncertainty(L: np.ndarray, beta_eta: float) -> np.ndarray:
     """η = mean_g exp(-β_η |L|): 1 for a blank map, -> 0 as every cell is decided."""
-    return uncertainty_cells(L, beta_eta).mean(axis=-1)
+    return mean_over_cells(uncertainty_cells(L, beta_eta))
+
+
+def mean_over_cells(terms: np.ndarray) -> np.ndarray:
+    """terms.mean(axis=-1), the same bits (a sum, then one division), without np.mean's overhead."""
+    return np.add.reduce(terms, axis=-1) / terms.shape[-1]
 
 
 def uncertainty_cells(L: np.ndarray, beta_eta: float) -> np.ndarray:

@@ -85,7 +85,7 @@ class CooperativeSearch(base.Task):
         self.last_scan: SonarScan | None = None
         self.heard = np.eye(self.num_auvs, dtype=bool)
         self.P, self._eta_cells = self._fused_cells(self.belief.L)
-        self.eta = self._eta_cells.mean(axis=-1)
+        self.eta = R.mean_over_cells(self._eta_cells)
         self.raw_terms = {name: np.zeros(self.num_auvs) for name in R.TERMS}
         self.reward_terms = dict(self.raw_terms)
         self._reward = np.zeros(self.num_auvs)
@@ -137,8 +137,8 @@ class CooperativeSearch(base.Task):
 
     def _rewards(self, P_prev: np.ndarray, P: np.ndarray, own: np.ndarray | None, distances: np.ndarray, active: np.ndarray) -> None:
         sc, n = self.scenario, self.num_auvs
-        eta = self._eta_cells.mean(axis=-1)  # R.uncertainty of the fused maps
-        credited = eta if sc.reward.credit == "team" else self._own_cells(own)[0].mean(axis=-1)
+        eta = R.mean_over_cells(self._eta_cells)  # R.uncertainty of the fused maps
+        credited = eta if sc.reward.credit == "team" else R.mean_over_cells(self._own_cells(own)[0])
         raw = np.zeros((len(R.TERMS), n))  # one row per term, R.TERMS order
         row = _TERM_ROW
         raw[row["declare"]] = R.new_declarations(P_prev, P, sc.belief.p_plus)
@@ -148,7 +148,8 @@ class CooperativeSearch(base.Task):
         if self.done or self.truncated:
             raw[row["all_found"]], raw[row["missed"]] = R.end_of_search(P, self.world.target_cells, sc.belief.p_plus)
             raw[row["time"]] = R.time_bonus(self.step, sc.episode.k_max, sc.reward)
-        raw[:, ~active] = 0.0  # a failed AUV earns nothing
+        if not active.all():
+            raw[:, ~active] = 0.0  # a failed AUV earns nothing
         weighed = self._weights * raw  # R.weigh, all terms at once
         self.eta = eta
         self.raw_terms = dict(zip(R.TERMS, raw))
