@@ -48,7 +48,7 @@ class _EgoTables:
         self.rows, self.cols = b.ny + 2, b.nx + 2
         self.lhs = np.zeros((2, n, m, m, s, 1 + m))
         self.lhs[..., 1:] = np.eye(m)[None, None, None, :, None, :]  # one-hot b
-        self.rhs = np.ones((2, n, 1, 1, 1 + m, s))
+        self.rhs = np.ones((2, n, 1 + m, s))
         self.base = (np.arange(n) * (self.rows * self.cols) + self.cols + 1).astype(np.int32)[:, None, None, None, None]
         # Per cell: 4P(1-P) (real part) and undecided + (k + 1) inside (imaginary part): one gather
         # fetches both, and a view cell's sum over its k samples holds both counts.
@@ -58,8 +58,7 @@ class _EgoTables:
         counts = np.arange(self.k * (self.k + 2) + 1)
         self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
         self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
-        self.turn = np.empty((2, n))  # cos, sin
-        self.rotated = np.empty((2, n))  # -sin, cos
+        self.axes = np.empty((n, 2, 2))  # [i, 0]: ahead (cos, sin), [i, 1]: left (-sin, cos)
 
 
 class ObservationBuilder:
@@ -117,48 +116,47 @@ class ObservationBuilder:
         placed = np.where(shows[..., None], rel, self._far_cooperation)
         bumps = gaussian_bumps(placed.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
         cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
-        cos, sin = np.cos(headings), np.sin(headings)
-        heading = np.empty((n, 2), dtype=np.float32)
-        heading[:, 0], heading[:, 1] = sin, cos
+        ego = self.egocentric(P, xy, headings, rel, real)
+        heading = self._ego_tables[n].axes[:, 0, ::-1].astype(np.float32)  # sin, cos of the headings
         return {
             "belief": P.reshape(n, self.ny, self.nx).astype(np.float32),
             "position": position.astype(np.float32),
             "cooperation": cooperation.astype(np.float32),
             "heading": heading,
-            "ego": self.egocentric(P, xy, headings, rel, real, (cos, sin)),
+            "ego": ego,
         }
 
-    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray, turn: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
         """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0
         outside the region); 1 if any map cell there is undecided (P- <= P <= P+: the episode waits
         for it, however faint its uncertainty); the share inside the region; bumps at heard
-        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`). `turn`: the
-        headings' (cos, sin), if the caller has them."""
+        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`)."""
         n, s = len(xy), self.ego_cells
         t = self._ego_tables.get(n)
         if t is None:
             t = self._ego_tables[n] = _EgoTables(self, n)
         k = t.k
-        cs = t.turn
-        if turn is None:
-            np.cos(headings, out=cs[0])
-            np.sin(headings, out=cs[1])
-        else:
-            cs[0], cs[1] = turn
-        np.negative(cs[1], out=t.rotated[0])
-        t.rotated[1] = cs[0]
+        axes = t.axes
+        np.cos(headings, out=axes[:, 0, 0])
+        np.sin(headings, out=axes[:, 0, 1])
+        np.negative(axes[:, 0, 1], out=axes[:, 1, 0])
+        axes[:, 1, 1] = axes[:, 0, 0]
+        cs, rotated = axes[:, 0].T, axes[:, 1].T  # (2, N): cos, sin; -sin, cos
         # The samples' map coordinates, x and y at once: (2, N, m, m, S, S)
         lhs = t.lhs[..., 0]  # per row: x + ahead cos, y + ahead sin (the same for every b)
         np.multiply(self.ego_offsets[:, None, :], cs[:, :, None, None, None], out=lhs)
         lhs += xy.T[:, :, None, None, None]
-        np.multiply(self.ego_offsets, t.rotated[:, :, None, None], out=t.rhs[:, :, 0, 0, 1:])  # per column: -left sin, left cos
-        at = np.matmul(t.lhs, t.rhs)
+        np.multiply(self.ego_offsets, rotated[:, :, None, None], out=t.rhs[:, :, 1:])  # per column: -left sin, left cos
+        m = t.lhs.shape[2]
+        at = np.matmul(t.lhs.reshape(2, n, m * m * s, 1 + m), t.rhs).reshape(2, n, m, m, s, s)
         if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
             at /= self.cell_size[:, None, None, None, None, None]
         np.floor(at, out=at)
-        np.maximum(at, -1.0, out=at)  # outside the region: onto the frame
-        np.minimum(at[0], self.nx, out=at[0])
-        np.minimum(at[1], self.ny, out=at[1])
+        if self.nx == self.ny:  # outside the region: onto the frame
+            np.clip(at, -1.0, self.nx, out=at)
+        else:
+            np.clip(at[0], -1.0, self.nx, out=at[0])
+            np.clip(at[1], -1.0, self.ny, out=at[1])
         cell = at.astype(np.int32)  # whole numbers, well inside int32
         flat = cell[1] * t.cols
         flat += cell[0]
@@ -179,21 +177,24 @@ class ObservationBuilder:
         counts = sums.imag.astype(np.intp)  # undecided + (k + 1) inside, whole numbers
         np.take(t.undecided, counts, out=out[:, 1])
         np.take(t.inside, counts, out=out[:, 2])
-        out[:, 3] = self._teammates(rel, real, cs[0][:, None], cs[1][:, None])
+        out[:, 3] = self._teammates(rel, real, axes)
         return out
 
-    def _teammates(self, rel: np.ndarray, real: np.ndarray, c: np.ndarray, si: np.ndarray) -> np.ndarray:
-        """(N, S, S) float64: the sum of the heard teammates' bumps on the view, in ascending j.
-        Only view cells where some bump reaches float32 are computed; elsewhere the sum rounds to
-        0 in float32 anyway."""
+    def _teammates(self, rel: np.ndarray, real: np.ndarray, axes: np.ndarray) -> np.ndarray:
+        """(N, S, S) float64: the sum of the heard teammates' bumps on the view, in ascending j
+        (`axes` [i]: AUV i's ahead and left unit vectors). Only view cells where some bump reaches
+        float32 are computed; elsewhere the sum rounds to 0 in float32 anyway."""
         n, s = len(rel), self.ego_cells
         if rel.shape[1] == 0:
             return np.zeros((n, s, s))
         rel = np.where(real[..., None], rel, self._far_ego)  # padding: far away, in any frame
-        ahead = rel[..., 0] * c + rel[..., 1] * si  # [i, k]: the heard AUV's place in i's frame
-        left = -rel[..., 0] * si + rel[..., 1] * c
+        # [i, k, 0]: the heard AUV's place ahead of i, x cos + y sin; [i, k, 1]: to its left, -x sin + y cos
+        products = rel[:, :, None, :] * axes[:, None]
+        place = products[..., 0] + products[..., 1]
+        offsets = self.ego_centres - place[..., None]  # (N, K, 2, S): per row ahead, per column left
+        offsets *= offsets
         # exp(-(a + b) / 2σ²) with the sign on the divisor (the same bits)
-        exponent = (self.ego_centres[None, None, :, None] - ahead[..., None, None]) ** 2 + (self.ego_centres[None, None, None, :] - left[..., None, None]) ** 2
+        exponent = offsets[:, :, 0, :, None] + offsets[:, :, 1, None, :]
         exponent /= -(2 * self.neighbour_sigma**2)
         shown = exponent.max(axis=1) >= float32_zero_below(rel.shape[1])
         bumps = np.zeros_like(exponent)
