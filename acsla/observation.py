@@ -59,6 +59,12 @@ class _EgoTables:
         self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
         self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
         self.axes = np.empty((n, 2, 2))  # [i, 0]: ahead (cos, sin), [i, 1]: left (-sin, cos)
+        # the per-step work arrays, reused (fresh ones of this size cost page faults every step)
+        self.at = np.empty((2, n, m * m * s, s))
+        self.cell = np.empty(self.at.shape, dtype=np.int32)
+        self.flat32 = np.empty((n, m, m, s, s), dtype=np.int32)
+        self.flat = np.empty(self.flat32.shape, dtype=np.intp)
+        self.samples = np.empty(self.flat.shape, dtype=complex)
 
 
 class ObservationBuilder:
@@ -148,7 +154,7 @@ class ObservationBuilder:
         lhs += xy.T[:, :, None, None, None]
         np.multiply(self.ego_offsets, rotated[:, :, None, None], out=t.rhs[:, :, 1:])  # per column: -left sin, left cos
         m = t.lhs.shape[2]
-        at = np.matmul(t.lhs.reshape(2, n, m * m * s, 1 + m), t.rhs).reshape(2, n, m, m, s, s)
+        at = np.matmul(t.lhs.reshape(2, n, m * m * s, 1 + m), t.rhs, out=t.at).reshape(2, n, m, m, s, s)
         if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
             at /= self.cell_size[:, None, None, None, None, None]
         np.floor(at, out=at)
@@ -157,17 +163,18 @@ class ObservationBuilder:
         else:
             np.clip(at[0], -1.0, self.nx, out=at[0])
             np.clip(at[1], -1.0, self.ny, out=at[1])
-        cell = at.astype(np.int32)  # whole numbers, well inside int32
-        flat = cell[1] * t.cols
+        cell = t.cell.reshape(at.shape)
+        np.copyto(cell, at, casting="unsafe")  # whole numbers, well inside int32
+        flat = np.multiply(cell[1], t.cols, out=t.flat32)
         flat += cell[0]
         flat += t.base
-        flat = flat.astype(np.intp)  # (N, m, m, S, S): index into the N framed maps, end to end
+        np.copyto(t.flat, flat)  # (N, m, m, S, S): index into the N framed maps, end to end
         inner = P.reshape(n, self.ny, self.nx)
         window = t.cells[t.window]
         window.real = 4.0 * inner * (1.0 - inner)
         window.imag = ((inner >= self.p_minus) & (inner <= self.p_plus)) + (k + 1.0)
         out = np.empty((n, 4, s, s), dtype=np.float32)
-        samples = np.take(t.cells, flat)
+        samples = np.take(t.cells, t.flat, out=t.samples)
         if k < 8:  # block by block, as np.mean adds them (a complex sum adds the real parts alike)
             sums = samples.reshape(n, k, s, s).sum(axis=1)
             np.divide(sums.real, k, out=out[:, 0])
