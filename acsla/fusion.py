@@ -125,11 +125,12 @@ class TeamBelief:
         return probability(self.L)
 
     def links(self, heard: np.ndarray) -> Links:
-        """The tables of this hearing pattern, built on its first step (at most 4096 kept)."""
+        """The tables of this hearing pattern, built on its first step (at most 64 kept: small teams
+        cycle through a few patterns, large ones rarely repeat one)."""
         key = heard.tobytes()
         links = self._links.get(key)
         if links is None:
-            if len(self._links) >= 4096:
+            if len(self._links) >= 64:
                 self._links.clear()
             links = self._links[key] = Links(heard)
         return links
