@@ -14,7 +14,7 @@ TERMS = ("declare", "all_found", "missed", "dispersion", "collision", "time", "u
 
 def new_declarations(P_prev: np.ndarray, P: np.ndarray, p_plus: float) -> np.ndarray:
     """r_t1: cells of each AUV's map that crossed P+ this step."""
-    return np.count_nonzero((P >= p_plus) & (P_prev < p_plus), axis=-1).astype(float)
+    return ((P >= p_plus) & (P_prev < p_plus)).sum(axis=-1).astype(float)
 
 
 def end_of_search(P: np.ndarray, target_cells: np.ndarray, p_plus: float) -> tuple[np.ndarray, np.ndarray]:
@@ -34,7 +34,7 @@ def dispersion(distances: np.ndarray, comm_radius: float, active: np.ndarray) ->
     close = distances <= comm_radius
     if not everyone:
         close &= active[None, :]
-    return 1.0 - np.count_nonzero(close, axis=1) / others
+    return 1.0 - close.sum(axis=1) / others
 
 
 def collision(distances: np.ndarray, avoid_radius: float, floor: float) -> np.ndarray:
