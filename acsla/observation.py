@@ -46,6 +46,7 @@ class _EgoTables:
         m, s = b.ego_offsets.shape
         self.k = m * m
         self.rows, self.cols = b.ny + 2, b.nx + 2
+        self.bounds = np.int32(-1), np.int32(b.nx), np.int32(b.ny)  # frame cells (int32 scalars: np.clip's fast path)
         self.lhs = np.zeros((2, n, m, m, s, 1 + m))
         self.lhs[..., 1:] = np.eye(m)[None, None, None, :, None, :]  # one-hot b
         self.rhs = np.ones((2, n, 1 + m, s))
@@ -95,6 +96,7 @@ class ObservationBuilder:
         self.ego_samples = m * m
         self.ego_centres = centres
         self.p_minus, self.p_plus = thresholds
+        self._cooperation_reach = self.half * float(min(cell_size))  # |dx|, |dy| of a neighbour on the map
         self._far_cooperation = np.abs(offsets).max() + FAR_SIGMAS * self.neighbour_sigma
         self._far_ego = math.sqrt(2.0) * (np.abs(centres).max() + FAR_SIGMAS * self.neighbour_sigma)  # far in every frame
         self._ego_tables: dict[int, _EgoTables] = {}
@@ -118,7 +120,8 @@ class ObservationBuilder:
         # far away, where its bump is exactly 0.
         others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None]) if table is None else table
         rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
-        shows = real & (np.abs(rel) <= self.half * min(self.cell_size)).all(axis=-1)
+        inside = np.abs(rel) <= self._cooperation_reach
+        shows = real & inside[..., 0] & inside[..., 1]
         placed = np.where(shows[..., None], rel, self._far_cooperation)
         bumps = gaussian_bumps(placed.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
         cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
@@ -158,13 +161,14 @@ class ObservationBuilder:
         if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
             at /= self.cell_size[:, None, None, None, None, None]
         np.floor(at, out=at)
-        if self.nx == self.ny:  # outside the region: onto the frame
-            np.clip(at, -1.0, self.nx, out=at)
-        else:
-            np.clip(at[0], -1.0, self.nx, out=at[0])
-            np.clip(at[1], -1.0, self.ny, out=at[1])
         cell = t.cell.reshape(at.shape)
         np.copyto(cell, at, casting="unsafe")  # whole numbers, well inside int32
+        low, high_x, high_y = t.bounds  # outside the region: onto the frame
+        if high_x == high_y:
+            np.clip(cell, low, high_x, out=cell)
+        else:
+            np.clip(cell[0], low, high_x, out=cell[0])
+            np.clip(cell[1], low, high_y, out=cell[1])
         flat = np.multiply(cell[1], t.cols, out=t.flat32)
         flat += cell[0]
         flat += t.base
