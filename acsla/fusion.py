@@ -168,16 +168,16 @@ class TeamBelief:
 
     def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step."""
-        own = self._own
-        sensed = observed.any(axis=1)
+        own, n = self._own, self.n
         held = self.evidence.copy()
-        self.evidence[own, own] += q
-        self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
+        self.evidence.reshape(n * n, -1)[:: n + 1] += q  # the diagonal (i, i): each AUV's own sum
+        self.evidence_step.reshape(-1)[:: n + 1][observed.any(axis=1)] = step
         offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
         source = offered.argmax(axis=1)  # [i, o]
         self.evidence = self.evidence[source, own[None, :]]
         self.evidence_step = self.evidence_step[source, own[None, :]]
-        self.L = _clamp(self.L + (self.evidence - held).sum(axis=1), self.l_max)
+        fresh = np.subtract(self.evidence, held, out=held).sum(axis=1)
+        self.L = _clamp(self.L + fresh, self.l_max)
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         n, own = self.n, self._own
