@@ -206,12 +206,14 @@ def evaluate(
     jobs = [Job(data, p, t, n, seed + e) for e in range(episodes) for p in policies for t in targets for n in num_auvs]
     todo = [j for j in jobs if j.key not in done]
     fields = [*KEY, "fusion", *METRICS]
-    new_file = not csv_path.exists()
+    # A run killed right after it created the file leaves it empty: it still needs its header.
+    new_file = not csv_path.exists() or csv_path.stat().st_size == 0
     pool = executor if executor is not None else ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
     with csv_path.open("a", newline="") as f, pool:
         writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         if new_file:
             writer.writeheader()
+            f.flush()
         futures = {pool.submit(run_episode, j, j.seed == seed): j for j in todo}
         try:
             for future in tqdm(as_completed(futures), total=len(futures), desc="episodes", disable=not progress):

@@ -43,6 +43,10 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     assert f"for 1 episodes (2 workers), 7 more were already in {out}" in capsys.readouterr().out
     assert (out / "episodes.csv").read_bytes() == torn  # the same seeded episode, the same row
+    # a kill before the header reached the disk leaves an empty file: the resume writes it first
+    (out / "episodes.csv").write_bytes(b"")
+    assert main(args) == 0
+    assert (out / "episodes.csv").read_bytes() == torn
 
 
 def test_jobs_run_episode_major(tmp_path):
