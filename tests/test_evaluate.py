@@ -46,7 +46,7 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     # a kill before the header reached the disk leaves an empty file: the resume writes it first
     (out / "episodes.csv").write_bytes(b"")
     assert main(args) == 0
-    assert (out / "episodes.csv").read_bytes() == torn
+    assert sorted((out / "episodes.csv").read_bytes().splitlines()) == sorted(torn.splitlines())  # rows in the order they finished
 
 
 def test_jobs_run_episode_major(tmp_path):
