@@ -43,18 +43,20 @@ def _parse_route(text: str) -> list[tuple[float, float]]:
     return points
 
 
-def _check_policy(name: str, known) -> None:
-    """A known searcher name, or a checkpoint that loads (its error as one line)."""
+def _check_policy(name: str, known, scenario) -> None:
+    """A known searcher name, or a checkpoint that loads and can fly `scenario` (its observation
+    shapes and turns; the error as one line)."""
     from acsla.searchers import is_checkpoint
 
     if is_checkpoint(name):
         from acsla.learning.checkpoint import CheckpointError
         from acsla.learning.common import load_policy
+        from acsla.task import CooperativeSearch
 
         try:
-            load_policy(name)
+            load_policy(name).reset(CooperativeSearch(scenario))
         except (CheckpointError, ValueError) as err:
-            raise ConfigError("--policy", str(err)) from None
+            raise ConfigError("--policy", f"{name}: {err}" if name not in str(err) else str(err)) from None
         return
     if name not in known:
         raise ConfigError("--policy", f"unknown policy {name!r} (known: {', '.join(known)}, or a checkpoint .pt file)")
@@ -111,7 +113,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         width=args.width, height=args.height, fps=args.fps, frames_per_step=args.frames_per_step, camera=args.camera,
         chase_auv=args.chase_auv, steps=args.steps, footprints=not args.no_footprints, hud=not args.no_hud, map_panel=not args.no_map,
     )
-    _check_policy(args.policy, POLICIES)
+    _check_policy(args.policy, POLICIES, scenario)
     if args.route and args.policy != "waypoints":
         raise ConfigError("--route", "routes are flown by --policy waypoints")
     if args.route:  # the routes become the scenario's mission, so its validation applies
@@ -184,7 +186,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
     for name in args.policy:
-        _check_policy(name, BASELINES)
+        _check_policy(name, BASELINES, scenario)
     for n in num_auvs:  # validate every configuration before any work starts
         for t in targets:
             from acsla.scenario import load_scenario

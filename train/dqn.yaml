@@ -17,6 +17,7 @@ net:
   coop_channels: [8, 16]
   hidden: 256
   ego_channels: []       # beyond the paper: conv widths of an egocentric branch, e.g. [16, 32, 32]
+  pool: average          # another region size: conv outputs pooled to the training shapes' sizes (average, max; none: fixed)
 dqn:
   gamma: 0.99
   lr: 2.5e-5

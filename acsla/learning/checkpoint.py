@@ -1,6 +1,10 @@
 """Checkpoints: everything a killed run needs to continue (networks, optimisers, replay buffer,
 RNG states, counters), written atomically and read with torch.load(weights_only=True), so a
-checkpoint can never run code. A corrupt, truncated or foreign file gives one clear error line."""
+checkpoint can never run code. A corrupt, truncated or foreign file gives one clear error line.
+
+Version 2 records the networks' pooling (`config.net.pool`), which lets a policy fly any region
+size. Version 1 files load as version 2 with `pool: average`: on the shapes they were trained on
+the pooling is the identity, so their weights mean what they meant."""
 from __future__ import annotations
 
 import os
@@ -10,7 +14,8 @@ from typing import Any
 import torch
 
 FORMAT = "acsla-checkpoint"
-VERSION = 1
+VERSION = 2
+READS = (1, 2)  # the versions load_checkpoint upgrades to VERSION
 
 
 class CheckpointError(ValueError):
@@ -36,11 +41,22 @@ def load_checkpoint(path: str | Path, algorithm: str | None = None) -> dict[str,
         raise CheckpointError(f"checkpoint {path}: unreadable ({err.__class__.__name__}: {first[:160]})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {path}: not an acsla checkpoint")
-    if data.get("version") != VERSION:
-        raise CheckpointError(f"checkpoint {path}: format version {data.get('version')}, this acsla reads {VERSION}")
+    if data.get("version") not in READS:
+        raise CheckpointError(f"checkpoint {path}: format version {data.get('version')}, this acsla reads {', '.join(map(str, READS))}")
+    if data["version"] == 1:
+        data = upgrade_v1(data)
     if algorithm is not None and data.get("algorithm") != algorithm:
         raise CheckpointError(f"checkpoint {path}: holds a {data.get('algorithm')} run, not {algorithm}")
     return data
+
+
+def upgrade_v1(data: dict[str, Any]) -> dict[str, Any]:
+    """A version-1 checkpoint as version 2: its networks, which had no pooling, are the pooled
+    networks (`pool: average`) on their training shapes."""
+    config = data.get("config")
+    if isinstance(config, dict) and isinstance(config.get("net"), dict):
+        config["net"] = {**config["net"], "pool": config["net"].get("pool", "average")}
+    return {**data, "version": VERSION}
 
 
 # What a trained policy needs (acsla.learning.common.load_policy), without the replay buffer and

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from acsla.config import ConfigError, build
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, policy_entries, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
@@ -183,13 +184,16 @@ def evaluate_and_log(evaluation: PeriodicEvaluation, best: BestPolicy, logger, l
 
 
 def load_policy(path: str | Path):
-    """A trained policy with the baselines' interface, from a checkpoint file."""
+    """A trained policy with the baselines' interface, from a checkpoint file. Its networks pool
+    other map shapes to their training ones (`net.pool`), so it flies any region size."""
     state = load_checkpoint(path)
-    config = state["config"]
+    try:
+        net = build(NetSettings, state["config"]["net"], "net")
+    except ConfigError as err:
+        raise CheckpointError(f"checkpoint {path}: {err}") from None
     if state["algorithm"] == "dqn":
         from acsla.learning.dqn import DQNPolicy, make_qnet
 
-        net = NetSettings(**config["net"])
         turns = state["turns"].numpy()
         qnet = make_qnet(InputShapes.from_dict(state), len(turns), net)
         qnet.load_state_dict(state["qnet"])
@@ -197,7 +201,7 @@ def load_policy(path: str | Path):
     if state["algorithm"] == "ddpg":
         from acsla.learning.ddpg import DDPGPolicy, make_actor_critic
 
-        actor, _ = make_actor_critic(InputShapes.from_dict(state), NetSettings(**config["net"]))
+        actor, _ = make_actor_critic(InputShapes.from_dict(state), net)
         actor.load_state_dict(state["actor"])
         return DDPGPolicy(actor, float(state["max_turn"]), name="ACSLA-DDPG")
     raise ValueError(f"checkpoint {path}: no policy loader for algorithm {state['algorithm']!r}")

@@ -10,6 +10,7 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 _positive = require_positive
 TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see learning/sasf.py)
 TEACHER_LOSSES = ("margin", "cross_entropy")  # the supervised term on demonstrations (learning/teacher.py)
+POOLS = ("average", "max", "none")  # how the networks meet other input shapes (learning/networks.py)
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,13 @@ class NetSettings:
     coop_channels: list[int] = field(default_factory=lambda: [8, 16])
     hidden: int = 256
     ego_channels: list[int] = field(default_factory=list)  # the egocentric branch (beyond the paper); [] = none
+    # Another region size than training's: each branch's conv output is pooled (average or max) to
+    # the size the training shapes gave, the identity on those shapes; none: the shape is fixed.
+    pool: str = "average"
 
     def check(self, prefix: str) -> None:
+        if self.pool not in POOLS:
+            raise ConfigError(f"{prefix}.pool", f"must be one of {', '.join(POOLS)}, got {self.pool!r}")
         if not self.map_channels or not self.coop_channels or min(self.map_channels + self.coop_channels) < 1:
             raise ConfigError(f"{prefix}.map_channels", "conv widths must be non-empty lists of positive integers")
         if self.ego_channels and min(self.ego_channels) < 1:

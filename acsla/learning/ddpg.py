@@ -103,6 +103,7 @@ class DDPGPolicy:
         self.name = name
 
     def reset(self, task) -> None:
+        self.actor.encoder.check(InputShapes.of(task))
         if not np.isclose(task.scenario.team.max_turn, self.max_turn):
             raise ValueError(f"{self.name}: trained for θ_max = {np.degrees(self.max_turn):.1f}°, the scenario has {np.degrees(task.scenario.team.max_turn):.1f}°")
 

@@ -16,7 +16,7 @@ from acsla.learning.teacher import LastOutput, imitation_loss, joined, labelled_
 
 
 def net_config(net: NetSettings) -> NetConfig:
-    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden, tuple(net.ego_channels))
+    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden, tuple(net.ego_channels), net.pool)
 
 
 def make_qnet(shapes: InputShapes, num_actions: int, net: NetSettings) -> DuelingQNet:
@@ -93,6 +93,7 @@ class DQNPolicy:
         self.name = name
 
     def reset(self, task) -> None:
+        self.qnet.encoder.check(InputShapes.of(task))
         theta = task.scenario.team.max_turn
         if not np.isclose(self.turns[-1], theta):
             raise ValueError(f"{self.name}: trained for θ_max = {np.degrees(self.turns[-1]):.1f}°, the scenario has {np.degrees(theta):.1f}°")

@@ -2,15 +2,22 @@
 the cooperation map, concatenated with the heading; a dueling head for DQN; a tanh actor and a
 critic (state branches + action) for DDPG. Beyond the paper, an optional third branch reads the
 egocentric view (`ego_channels`; empty = the paper's network). Inputs carry any leading batch
-shape."""
+shape, and (with `pool`) any map size: each branch's conv output is pooled to the spatial size the
+training shapes gave it, so a policy trained on one region flies another. On the training shapes
+the pooling is skipped, which keeps the networks bit for bit those of the paper."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 OBS_KEYS = ("belief", "position", "cooperation", "heading", "ego")
+
+
+class ShapeError(ValueError):
+    """One line: the shape a network was built for and the shape it was given."""
 
 
 @dataclass(frozen=True)
@@ -42,14 +49,52 @@ class NetConfig:
     coop_channels: tuple[int, ...] = (8, 16)  # conv widths of the cooperation branch
     hidden: int = 256  # width of the fused state features and the heads
     ego_channels: tuple[int, ...] = ()  # conv widths of the egocentric branch (empty: no branch)
+    # How a branch's conv output reaches the size its linear layer was built for when the input has
+    # another shape (learning/config.py POOLS): adaptive average or max pooling, or none (fixed shape).
+    pool: str = "average"
 
 
-def _conv_stack(in_channels: int, widths: tuple[int, ...]) -> nn.Sequential:
+def conv_output_size(size: tuple[int, int], widths: tuple[int, ...]) -> tuple[int, int]:
+    """(H, W) after a conv stack: 3x3 kernels, padding 1; the first keeps the size, each later
+    one (stride 2) halves it, rounding up."""
+    h, w = size
+    for _ in widths[1:]:
+        h, w = (h + 1) // 2, (w + 1) // 2
+    return h, w
+
+
+class FixedSize(nn.Module):
+    """Pools conv features to `size` (H, W) unless they already have it (then they pass through
+    untouched: no parameters, so checkpoints from before it load unchanged)."""
+
+    def __init__(self, size: tuple[int, int], pool: str):
+        super().__init__()
+        self.size, self.pool = tuple(size), pool
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if tuple(x.shape[-2:]) == self.size:
+            return x
+        return F.adaptive_max_pool2d(x, self.size) if self.pool == "max" else F.adaptive_avg_pool2d(x, self.size)
+
+
+def _conv_stack(in_channels: int, widths: tuple[int, ...], shape: tuple[int, int], pool: str) -> nn.Sequential:
+    """Conv layers for a `shape` (H, W) input (small kernels: the first layer keeps the size),
+    then pooling to the size that shape gives, then flattening."""
     layers, c = [], in_channels
-    for i, w in enumerate(widths):  # small kernels: 25 x 25 inputs (the first layer keeps the size)
+    for i, w in enumerate(widths):
         layers += [nn.Conv2d(c, w, kernel_size=3, stride=1 if i == 0 else 2, padding=1), nn.ReLU()]
         c = w
-    return nn.Sequential(*layers, nn.Flatten())
+    return nn.Sequential(*layers, FixedSize(conv_output_size(shape, widths), pool), nn.Flatten())
+
+
+def _features(widths: tuple[int, ...], shape: tuple[int, int]) -> int:
+    """The flattened width of a conv stack's (pooled) output for inputs of `shape`."""
+    h, w = conv_output_size(shape, widths)
+    return widths[-1] * h * w
+
+
+def _cells(shape) -> str:
+    return " x ".join(str(v) for v in shape) + "-cell"
 
 
 class StateEncoder(nn.Module):
@@ -57,27 +102,41 @@ class StateEncoder(nn.Module):
 
     def __init__(self, shapes: InputShapes, cfg: NetConfig):
         super().__init__()
-        self.map_branch = _conv_stack(2, cfg.map_channels)
-        self.coop_branch = _conv_stack(1, cfg.coop_channels)
-        self.map_shape, self.coop_shape = shapes.map, shapes.cooperation
-        self.ego_shape = shapes.ego if cfg.ego_channels else None
-        self.ego_branch = _conv_stack(shapes.ego[0], cfg.ego_channels) if cfg.ego_channels else None
-        with torch.no_grad():
-            width = self.map_branch(torch.zeros(1, 2, *self.map_shape)).shape[-1] + self.coop_branch(torch.zeros(1, 1, *self.coop_shape)).shape[-1] + 2
-            if self.ego_branch is not None:
-                width += self.ego_branch(torch.zeros(1, *self.ego_shape)).shape[-1]
+        self.shapes, self.pool = shapes, cfg.pool
+        self.map_branch = _conv_stack(2, cfg.map_channels, shapes.map, cfg.pool)
+        self.coop_branch = _conv_stack(1, cfg.coop_channels, shapes.cooperation, cfg.pool)
+        self.ego_branch = _conv_stack(shapes.ego[0], cfg.ego_channels, shapes.ego[1:], cfg.pool) if cfg.ego_channels else None
+        width = _features(cfg.map_channels, shapes.map) + _features(cfg.coop_channels, shapes.cooperation) + 2
+        if self.ego_branch is not None:
+            width += _features(cfg.ego_channels, shapes.ego[1:])
         self.fuse = nn.Sequential(nn.Linear(width, cfg.hidden), nn.ReLU())
+
+    def check(self, given: InputShapes) -> None:
+        """Raise ShapeError (one line, both shapes) if this network cannot read `given`: a fixed
+        input shape (pool none) that differs, or an egocentric view with other channels."""
+        if self.ego_branch is not None and given.ego[0] != self.shapes.ego[0]:
+            raise ShapeError(f"the network reads a {self.shapes.ego[0]}-channel egocentric view, the scenario gives {given.ego[0]} channels")
+        if self.pool != "none":
+            return
+        pairs = [("map", self.shapes.map, given.map), ("cooperation map", self.shapes.cooperation, given.cooperation)]
+        if self.ego_branch is not None:
+            pairs.append(("egocentric view", self.shapes.ego[1:], given.ego[1:]))
+        for what, built, seen in pairs:
+            if tuple(built) != tuple(seen):
+                raise ShapeError(f"the network was built for a {_cells(built)} {what} and fixes its input shape (net.pool: none), the scenario gives a {_cells(seen)} {what}")
 
     def forward(self, belief: torch.Tensor, position: torch.Tensor, cooperation: torch.Tensor, heading: torch.Tensor, ego: torch.Tensor) -> torch.Tensor:
         # The images enter the conv stacks channels-last (the same values, laid out (N, H, W, C)):
         # oneDNN's convolutions, above all their backward passes, run faster on that layout than
         # on NCHW at these few channels (measured in `acsla bench train`).
         lead = belief.shape[:-2]
-        maps = torch.stack([belief, position], dim=-1).reshape(-1, *self.map_shape, 2).permute(0, 3, 1, 2)
-        coop = cooperation.reshape(-1, 1, *self.coop_shape)
+        if self.pool == "none":
+            self.check(InputShapes(tuple(belief.shape[-2:]), tuple(cooperation.shape[-2:]), tuple(ego.shape[-3:])))
+        maps = torch.stack([belief, position], dim=-1).reshape(-1, *belief.shape[-2:], 2).permute(0, 3, 1, 2)
+        coop = cooperation.reshape(-1, 1, *cooperation.shape[-2:])
         parts = [self.map_branch(maps), self.coop_branch(coop), heading.reshape(-1, 2)]
         if self.ego_branch is not None:
-            parts.append(self.ego_branch(ego.reshape(-1, *self.ego_shape).contiguous(memory_format=torch.channels_last)))
+            parts.append(self.ego_branch(ego.reshape(-1, *ego.shape[-3:]).contiguous(memory_format=torch.channels_last)))
         return self.fuse(torch.cat(parts, dim=-1)).reshape(*lead, -1)
 
 
