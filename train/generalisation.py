@@ -1,0 +1,106 @@
+"""The shipped policies on terrains, region sizes and team sizes they were never trained on
+(docs/generalisation.md).
+
+    python train/generalisation.py --out docs/results/generalisation [--episodes 20] [--workers 1]   # from the checkout
+
+The policies were trained on the paper's terrain, a 25 m region of 1 m cells and 4 AUVs
+(exact-once sharing). Each cell below changes one of the three, or all three at once, and is one
+`acsla evaluate` run (the command is printed before it starts; a rerun resumes its folder). All
+cells share exact-once sharing, 3 targets, k_max 2000 (a 60 m region takes greedy ~1,000
+steps with 4 AUVs) and the team started around (8, 8) m, without the all-within-R_c rule (16
+AUVs cannot all start within 8 m of each other at 2.5 m spacing). Each folder keeps its
+episodes.csv, tables and scenario.json; its plots and curves are removed (they would make the
+folders large). The summary table goes to <out>/table.md.
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+CELLS = [  # (folder, scenario, region side in m (1 m cells), team sizes)
+    ("paper_25m", "paper", 25, [3, 4, 8, 16]),
+    ("canyon_25m", "rocky", 25, [4]),
+    ("seamount_25m", "seamount", 25, [4]),
+    ("trench_25m", "trench", 25, [4]),
+    ("paper_20m", "paper", 20, [4]),
+    ("paper_40m", "paper", 40, [4]),
+    ("paper_60m", "paper", 60, [4]),
+    ("canyon_20m", "rocky", 20, [3]),
+    ("seamount_40m", "seamount", 40, [8]),
+    ("trench_60m", "trench", 60, [16]),
+]
+TERRAIN = {"paper": "paper (trained)", "rocky": "canyon", "seamount": "seamount", "trench": "trench"}
+# The canyon is the rocky scenario's heightmap without its rocks: the cells the rocks hide are
+# never decided, so with them every policy runs to k_max (measured: greedy 2,000 steps with the
+# rocks, 133 without, seed 0).
+TERRAIN_SETTINGS = {"rocky": {"obstacles": "[]"}}
+POLICIES = ["docs/models/acsla_ddpg_teacher.pt", "docs/models/acsla_dqn_dagger.pt", "greedy", "lawnmower"]
+SETTINGS = {"fusion.mode": "exact_once", "episode.k_max": "2000", "team.start.centre": "[8, 8]", "team.start.within_communication": "false"}
+PRUNED = ("curves.npz", "entropy.png", "entropy_by_team_size.png", "final_map.png")
+
+
+def command(folder: str, scenario: str, region: int, teams: list[int], out: Path, episodes: int, workers: int) -> list[str]:
+    """The `acsla evaluate` arguments of one cell."""
+    sets = {**SETTINGS, **TERRAIN_SETTINGS.get(scenario, {}), "region.size": f"[{region}, {region}]", "region.cells": f"[{region}, {region}]"}
+    return [
+        "evaluate", "--scenario", scenario, "--policy", *POLICIES, "--num-auvs", *map(str, teams), "--targets", "3",
+        "--episodes", str(episodes), "--seed", "0", "--workers", str(workers), "--no-progress", "--out", str(out / folder),
+        *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")],
+    ]
+
+
+def summary(out: Path) -> str:
+    """One row per (cell, team size): mean search time ± s.e. per policy (accuracy and k_max hits
+    where they are not 100% and 0), and the first policy's time minus greedy's, paired on seeds."""
+    from acsla.evaluate import mean_se, policy_labels, read_rows
+
+    labels = policy_labels(POLICIES)
+    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired |", "|" + "---|" * (5 + len(POLICIES))]
+    for folder, scenario, region, teams in CELLS:
+        rows = read_rows(out / folder / "episodes.csv")
+        for n in teams:
+            times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in POLICIES}
+            cells = []
+            for p in POLICIES:
+                ours = [r for r in rows if r["num_auvs"] == n and r["policy"] == p]
+                mean, se = mean_se([r["search_time"] for r in ours])
+                accuracy, hits = mean_se([r["accuracy"] for r in ours])[0], sum(r["hit_k_max"] for r in ours)
+                notes = ([f"{100 * accuracy:.1f}%"] if accuracy < 1 else []) + ([f"{hits:.0f} at k_max"] if hits else [])
+                cells.append(f"{mean:.0f} ± {se:.0f}" + (f" ({', '.join(notes)})" if notes else "") if ours else "–")
+            first, greedy = times[POLICIES[0]], times["greedy"]
+            diff, diff_se = mean_se([first[k] - greedy[k] for k in first.keys() & greedy.keys()])
+            shown = "/".join(str(c) for c in sorted({len(t) for t in times.values()}))
+            lines.append(f"| {TERRAIN[scenario]} | {region} m | {n} | {shown} | " + " | ".join(cells) + (f" | {diff:+.0f} ± {diff_se:.0f} |" if diff == diff else " | – |"))
+    return "\n".join(lines)
+
+
+def main() -> None:
+    from acsla.cli import main as acsla
+    from acsla.evaluate import read_rows
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="docs/results/generalisation")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
+    args = parser.parse_args()
+    out = Path(args.out)
+    for folder, scenario, region, teams in CELLS:
+        if args.only is not None and folder not in args.only:
+            continue
+        argv = command(folder, scenario, region, teams, out, args.episodes, args.workers)
+        print("acsla " + shlex.join(argv), flush=True)
+        if len(read_rows(out / folder / "episodes.csv")) >= args.episodes * len(POLICIES) * len(teams):
+            continue  # finished (and pruned: a rerun of `acsla evaluate` would find no curves to plot)
+        code = acsla(argv)
+        for name in PRUNED:
+            (out / folder / name).unlink(missing_ok=True)
+        if code:
+            raise SystemExit(code)
+    (out / "table.md").write_text(summary(out) + "\n")
+    print(summary(out))
+
+
+if __name__ == "__main__":
+    main()
