@@ -43,9 +43,9 @@ def _parse_route(text: str) -> list[tuple[float, float]]:
     return points
 
 
-def _check_policy(name: str, known, scenario) -> None:
-    """A known searcher name, or a checkpoint that loads and can fly `scenario` (its observation
-    shapes and turns; the error as one line)."""
+def _check_policy(name: str, known, scenario=None) -> None:
+    """A known searcher name, or a checkpoint that loads and (if a scenario is given) can fly it:
+    its observation shapes and turns. The error as one line."""
     from acsla.searchers import is_checkpoint
 
     if is_checkpoint(name):
@@ -54,7 +54,9 @@ def _check_policy(name: str, known, scenario) -> None:
         from acsla.task import CooperativeSearch
 
         try:
-            load_policy(name).reset(CooperativeSearch(scenario))
+            policy = load_policy(name)
+            if scenario is not None:
+                policy.reset(CooperativeSearch(scenario))
         except (CheckpointError, ValueError) as err:
             raise ConfigError("--policy", f"{name}: {err}" if name not in str(err) else str(err)) from None
         return
