@@ -6,10 +6,9 @@
 The policies were trained on the paper's terrain, a 25 m region of 1 m cells and 4 AUVs
 (exact-once sharing). Each cell below changes one of the three, or all three at once, and is one
 `acsla evaluate` run (the command is printed before it starts; a rerun skips finished cells and
-resumes an unfinished one). All
-cells share exact-once sharing, 3 targets, k_max 2000 (a 60 m region takes greedy ~1,000
-steps with 4 AUVs) and the team started around (8, 8) m, without the all-within-R_c rule (16
-AUVs cannot all start within 8 m of each other at 2.5 m spacing). Each folder keeps its
+resumes an unfinished one). All cells share exact-once sharing, 3 targets, k_max 2000 (a 60 m
+region takes greedy ~1,000 steps with 4 AUVs) and the team started around (8, 8) m, without the
+all-within-R_c rule (16 AUVs cannot all start within 8 m of each other at 2.5 m spacing). Each folder keeps its
 episodes.csv, tables and scenario.json; its plots and curves are removed (they would make the
 folders large). The summary table goes to <out>/table.md.
 """
