@@ -250,6 +250,11 @@ class RayExecutor(Executor):
         self._thread = threading.Thread(target=self._loop, name="ray-episodes", daemon=True)
         self._thread.start()
 
+    @property
+    def ray(self):
+        """The ray module these actors run under (for callers that talk to `actors` directly)."""
+        return self._ray
+
     def submit(self, fn: Callable, /, *args, **kwargs) -> Future:
         future: Future = Future()
         with self._lock:

@@ -35,7 +35,8 @@ class SearchEnv(EnvBase):
     """B cooperative searches stepped together; see the module doc for keys, actions and backends.
     Close it (or use it as a context manager) to end its worker processes."""
 
-    def __init__(self, scenario: Scenario, num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1):
+    def __init__(self, scenario: Scenario, num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1,
+                 ray_workers: int = 0, ray_address: str | None = None):
         if actions not in ACTIONS:
             raise ConfigError("actions", f"must be one of {', '.join(ACTIONS)}, got {actions!r}")
         if num_envs < 1:
@@ -44,6 +45,8 @@ class SearchEnv(EnvBase):
             raise ConfigError("num_actions", f"must be >= 2, got {num_actions}")
         if not 1 <= processes <= num_envs:
             raise ConfigError("processes", f"must be between 1 and num_envs ({num_envs}): each worker steps at least one scenario, got {processes}")
+        if ray_workers and (processes != 1 or ray_workers > num_envs):
+            raise ConfigError("ray_workers", f"needs processes 1 and at most num_envs ({num_envs}) workers, got {ray_workers} (processes {processes})")
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         self.scenario = scenario
         self.actions = actions
@@ -51,7 +54,12 @@ class SearchEnv(EnvBase):
         self.num_auvs = scenario.team.num_auvs
         self.processes = processes
         base = scenario.seed if seed is None else seed
-        if processes == 1:
+        if ray_workers:
+            from acsla.ray_env_workers import RayEnvWorkers
+
+            self._local, self._workers = None, RayEnvWorkers(scenario, num_envs, base, ray_workers, ray_address)
+            layout = self._workers.layout
+        elif processes == 1:
             self._local, self._workers = ScenarioBatch(scenario, range(num_envs), base), None
             layout = self._local.observation_layout()
         else:
@@ -76,7 +84,7 @@ class SearchEnv(EnvBase):
         """The CooperativeSearch tasks themselves: in-process envs only (for tests and tools that
         inspect a scenario; the training code uses the env's methods)."""
         if self._workers is not None:
-            raise RuntimeError(f"env.tasks: the scenarios live in {self.processes} worker processes (processes={self.processes}); use the env's methods (team_entropies, start_planners, ...)")
+            raise RuntimeError(f"env.tasks: the scenarios live in {len(self.worker_pids)} worker processes; use the env's methods (team_entropies, start_planners, ...)")
         return self._local.tasks
 
     @property
@@ -179,7 +187,16 @@ class SearchEnv(EnvBase):
             self._call("seed", seed)
 
 
-def make_torchrl_env(scenario: str | Scenario = "paper", num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1, **overrides) -> SearchEnv:
+def make_torchrl_env(scenario: str | Scenario = "paper", num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1,
+                     ray_workers: int = 0, ray_address: str | None = None, **overrides) -> SearchEnv:
     """A TorchRL EnvBase with `num_envs` scenarios batched inside (batch_size [num_envs]), in this
-    process or split over `processes` worker processes."""
-    return SearchEnv(load_scenario(scenario, overrides), num_envs=num_envs, seed=seed, actions=actions, num_actions=num_actions, processes=processes)
+    process, split over `processes` worker processes, or over `ray_workers` Ray actors."""
+    return SearchEnv(load_scenario(scenario, overrides), num_envs=num_envs, seed=seed, actions=actions, num_actions=num_actions, processes=processes,
+                     ray_workers=ray_workers, ray_address=ray_address)
+
+
+def collection(collector) -> dict:
+    """make_torchrl_env's keywords for a training config's `collector` section."""
+    if collector.backend != "ray":
+        return {}
+    return {"ray_workers": collector.num_workers, "ray_address": collector.address or None}

@@ -29,13 +29,13 @@ from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, mak
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, cloning_error, pretrain
-from acsla.torchrl_env import make_torchrl_env
+from acsla.torchrl_env import collection, make_torchrl_env
 
 
 def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **cfg.env.overrides)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **collection(cfg.collector), **cfg.env.overrides)
     with env:  # ends the env's worker processes (env.processes > 1) however the run ends
         return train(cfg, env, resume, progress)
 

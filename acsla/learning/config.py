@@ -156,6 +156,37 @@ class RunSettings:
             raise ConfigError(f"{prefix}.logger", f"must be csv or tensorboard, got {self.logger!r}")
 
 
+COLLECTOR_BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class CollectorConfig:
+    """Where the batched scenarios are stepped: `local` (this process, or env.processes local
+    worker processes) or `ray` (collector.num_workers Ray actors, acsla/ray_env_workers.py; the
+    learner stays in this process). `address`: "" starts a local Ray instance, `auto` joins this
+    node's cluster, HOST:PORT a head node (as `acsla evaluate --address`)."""
+
+    backend: str = "local"
+    num_workers: int = 1
+    address: str = ""
+
+    def check(self, prefix: str) -> None:
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise ConfigError(f"{prefix}.backend", f"must be one of {', '.join(COLLECTOR_BACKENDS)}, got {self.backend!r}")
+        _positive(prefix, num_workers=self.num_workers)
+        if self.backend == "local" and (self.num_workers != 1 or self.address):
+            raise ConfigError(f"{prefix}.num_workers" if self.num_workers != 1 else f"{prefix}.address", "only with collector.backend ray (local worker processes are env.processes)")
+
+
+def check_collection(env: EnvConfig, collector: CollectorConfig) -> None:
+    """The rules between env and collector: one kind of workers, at least a scenario each."""
+    if collector.backend == "ray":
+        if env.processes != 1:
+            raise ConfigError("env.processes", "must be 1 with collector.backend ray (the Ray workers are collector.num_workers)")
+        if collector.num_workers > env.num_envs:
+            raise ConfigError("collector.num_workers", f"must be at most env.num_envs ({env.num_envs}): each worker steps at least one scenario, got {collector.num_workers}")
+
+
 @dataclass(frozen=True)
 class DQNConfig:
     seed: int = 0
@@ -165,6 +196,10 @@ class DQNConfig:
     dqn: DQNSettings = field(default_factory=DQNSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=RunSettings)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 @dataclass(frozen=True)
@@ -207,6 +242,10 @@ class DDPGConfig:
     ddpg: DDPGSettings = field(default_factory=DDPGSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=lambda: RunSettings(out="runs/ddpg"))
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 def load_config(cls: type, path: str | Path, assignments: dict[str, Any] | None = None):
