@@ -26,6 +26,7 @@ from typing import Any
 
 from acsla.env_workers import EnvWorkerError, join, split
 
+CONFIG_FIELDS = {"--address": "collector.address", "--workers": "collector.num_workers", "--backend": "collector.backend"}  # acsla.cluster's options
 _BATCHES: dict[str, Any] = {}  # in a worker process: token -> its ScenarioBatch
 
 
@@ -58,8 +59,12 @@ class RayEnvWorkers:
 
     def __init__(self, scenario, num_envs: int, seed: int, workers: int, address: str | None = None):
         from acsla.cluster import executor
+        from acsla.config import ConfigError
 
-        self._executor = executor("ray", address, workers, quiet=True)  # a bad address or cluster: a ConfigError here
+        try:
+            self._executor = executor("ray", address, workers, quiet=True)
+        except ConfigError as err:  # a bad address or cluster, named by the training config's fields
+            raise ConfigError(CONFIG_FIELDS.get(err.field, err.field), err.rule) from None
         self._ray = self._executor.ray
         self._actors = self._executor.actors
         self.slices = split(num_envs, workers)
