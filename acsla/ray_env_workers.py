@@ -55,7 +55,7 @@ def _close(token: str) -> None:
 
 class RayEnvWorkers:
     """`workers` Ray actors, each holding a ScenarioBatch over one slice of the `num_envs`
-    scenarios; the interface of acsla.env_workers.EnvWorkers."""
+    scenarios; the interface of acsla.env_workers.SplitBatch."""
 
     def __init__(self, scenario, num_envs: int, seed: int, workers: int, address: str | None = None):
         from acsla.cluster import executor
@@ -77,9 +77,13 @@ class RayEnvWorkers:
             raise
         self.layout = {key: ((num_envs, *shape[1:]), dtype) for key, (shape, dtype) in layouts[0].items()}
 
+    def observation_layout(self) -> dict:
+        """The whole batch's observation arrays: (B, N, ...) shape and dtype per key."""
+        return self.layout
+
     @property
     def pids(self) -> list[int]:
-        return list(self._executor.pids)
+        return list(self._executor.pids) if self._executor is not None else []
 
     def call(self, method: str, *args) -> Any:
         """ScenarioBatch.`method` on every slice, as EnvWorkers.call (numpy arguments split along
