@@ -82,7 +82,8 @@ class SearchEnv(EnvBase):
         """The CooperativeSearch tasks themselves: in-process envs only (for tests and tools that
         inspect a scenario; the training code uses the env's methods)."""
         if self._split is not None:
-            raise RuntimeError(f"env.tasks: the scenarios are split over other processes ({'Ray workers' if self.ray_workers else f'processes={self.processes}'}); use the env's methods (team_entropies, start_planners, ...)")
+            where = f"{self.ray_workers} Ray workers" if self.ray_workers else f"{self.processes} processes (processes={self.processes})"
+            raise RuntimeError(f"env.tasks: the scenarios are split over {where}; use the env's methods (team_entropies, start_planners, ...)")
         return self._local.tasks
 
     @property
