@@ -19,12 +19,13 @@ class EnvConfig:
     overrides: dict[str, Any] = field(default_factory=dict)  # scenario fields, e.g. {"episode.k_max": 300}
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
-    threads: int = 1  # threads stepping the batched scenarios' physics (MuJoCo releases the GIL)
+    processes: int = 1  # worker processes stepping the batched scenarios (1: in this process; acsla/env_workers.py)
 
     def check(self, prefix: str) -> None:
         if self.num_envs < 1 or self.num_actions < 2:
             raise ConfigError(f"{prefix}.num_envs" if self.num_envs < 1 else f"{prefix}.num_actions", "num_envs must be >= 1 and num_actions >= 2")
-        _positive(prefix, threads=self.threads)
+        if not 1 <= self.processes <= self.num_envs:
+            raise ConfigError(f"{prefix}.processes", f"must be between 1 and num_envs ({self.num_envs}): each worker steps at least one scenario, got {self.processes}")
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,37 @@ class RunSettings:
             raise ConfigError(f"{prefix}.max_abs_q", f"must be a finite number > 0, got {self.max_abs_q}")
 
 
+COLLECTOR_BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class CollectorConfig:
+    """Where the batched scenarios are stepped: `local` (this process, or env.processes local
+    worker processes) or `ray` (collector.num_workers Ray actors, acsla/ray_env_workers.py; the
+    learner stays in this process). `address`: "" starts a local Ray instance, `auto` joins this
+    node's cluster, HOST:PORT a head node (as `acsla evaluate --address`)."""
+
+    backend: str = "local"
+    num_workers: int = 1
+    address: str = ""
+
+    def check(self, prefix: str) -> None:
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise ConfigError(f"{prefix}.backend", f"must be one of {', '.join(COLLECTOR_BACKENDS)}, got {self.backend!r}")
+        _positive(prefix, num_workers=self.num_workers)
+        if self.backend == "local" and (self.num_workers != 1 or self.address):
+            raise ConfigError(f"{prefix}.num_workers" if self.num_workers != 1 else f"{prefix}.address", "only with collector.backend ray (local worker processes are env.processes)")
+
+
+def check_collection(env: EnvConfig, collector: CollectorConfig) -> None:
+    """The rules between env and collector: one kind of workers, at least a scenario each."""
+    if collector.backend == "ray":
+        if env.processes != 1:
+            raise ConfigError("env.processes", "must be 1 with collector.backend ray (the Ray workers are collector.num_workers)")
+        if collector.num_workers > env.num_envs:
+            raise ConfigError("collector.num_workers", f"must be at most env.num_envs ({env.num_envs}): each worker steps at least one scenario, got {collector.num_workers}")
+
+
 @dataclass(frozen=True)
 class DQNConfig:
     seed: int = 0
@@ -173,6 +205,10 @@ class DQNConfig:
     dqn: DQNSettings = field(default_factory=DQNSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=RunSettings)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 @dataclass(frozen=True)
@@ -215,6 +251,10 @@ class DDPGConfig:
     ddpg: DDPGSettings = field(default_factory=DDPGSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=lambda: RunSettings(out="runs/ddpg"))
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 def load_config(cls: type, path: str | Path, assignments: dict[str, Any] | None = None):
