@@ -21,6 +21,11 @@ def _scenario_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the scenario's seed; evaluate: episode e uses seed + e)")
 
 
+def _backend_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", choices=["local", "ray"], default="local", help="local: a process pool on this machine (default); ray: Ray workers (docs/cluster.md)")
+    parser.add_argument("--address", default=None, metavar="auto|HOST:PORT", help="with --backend ray: the cluster to join (auto: the one this node is in; default: start a local Ray instance of --workers CPUs)")
+
+
 def _load(args: argparse.Namespace):
     from acsla.scenario import load_scenario
 
@@ -38,18 +43,22 @@ def _parse_route(text: str) -> list[tuple[float, float]]:
     return points
 
 
-def _check_policy(name: str, known) -> None:
-    """A known searcher name, or a checkpoint that loads (its error as one line)."""
+def _check_policy(name: str, known, scenario=None) -> None:
+    """A known searcher name, or a checkpoint that loads and (if a scenario is given) can fly it:
+    its observation shapes and turns. The error as one line."""
     from acsla.searchers import is_checkpoint
 
     if is_checkpoint(name):
         from acsla.learning.checkpoint import CheckpointError
         from acsla.learning.common import load_policy
+        from acsla.task import CooperativeSearch
 
         try:
-            load_policy(name)
+            policy = load_policy(name)
+            if scenario is not None:
+                policy.reset(CooperativeSearch(scenario))
         except (CheckpointError, ValueError) as err:
-            raise ConfigError("--policy", str(err)) from None
+            raise ConfigError("--policy", f"{name}: {err}" if name not in str(err) else str(err)) from None
         return
     if name not in known:
         raise ConfigError("--policy", f"unknown policy {name!r} (known: {', '.join(known)}, or a checkpoint .pt file)")
@@ -67,12 +76,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     script = runpy.run_path(str(paths.TRAIN / f"{args.algorithm}.py"))
     from acsla.folder_lock import hold
     from acsla.learning.checkpoint import CheckpointError
+    from acsla.learning.guard import TrainingDiverged
 
     try:
         with hold(Path(cfg.run.out), "run.out"):  # one run per run folder (checkpoints, logs)
             checkpoint = script["main"](cfg, resume=args.resume, progress=not args.no_progress)
     except CheckpointError as err:
         raise ConfigError("--resume", str(err)) from None
+    except TrainingDiverged as err:
+        print(f"acsla train: {err}", file=sys.stderr)
+        return 1
     print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/")
     return 0
 
@@ -102,7 +115,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         width=args.width, height=args.height, fps=args.fps, frames_per_step=args.frames_per_step, camera=args.camera,
         chase_auv=args.chase_auv, steps=args.steps, footprints=not args.no_footprints, hud=not args.no_hud, map_panel=not args.no_map,
     )
-    _check_policy(args.policy, POLICIES)
+    _check_policy(args.policy, POLICIES, scenario)
     if args.route and args.policy != "waypoints":
         raise ConfigError("--route", "routes are flown by --policy waypoints")
     if args.route:  # the routes become the scenario's mission, so its validation applies
@@ -175,7 +188,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
     for name in args.policy:
-        _check_policy(name, BASELINES)
+        _check_policy(name, BASELINES, scenario)
     for n in num_auvs:  # validate every configuration before any work starts
         for t in targets:
             from acsla.scenario import load_scenario
@@ -198,6 +211,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             executor.shutdown(wait=False, cancel_futures=True)
     resumed = f", {len(rows) - len(ran)} more were already in {out}" if len(rows) > len(ran) else ""
     print(f"wall time {wall:.0f} s for {len(ran)} episodes ({args.workers} workers){resumed}; results in {out}/")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from acsla import sweep
+
+    grid = sweep.load_grid(args.grid)  # every cell validated before anything starts
+    sweep.run(grid, Path(args.out), args.backend, args.address, args.workers)
     return 0
 
 
@@ -283,10 +304,16 @@ def make_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
     evaluate.add_argument("--out", default="results", help="output folder; a rerun resumes what is there (default: results)")
     evaluate.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
-    evaluate.add_argument("--backend", choices=["local", "ray"], default="local", help="local: a process pool on this machine (default); ray: Ray workers (docs/cluster.md)")
-    evaluate.add_argument("--address", default=None, metavar="auto|HOST:PORT", help="with --backend ray: the cluster to join (auto: the one this node is in; default: start a local Ray instance of --workers CPUs)")
+    _backend_args(evaluate)
     evaluate.add_argument("--no-progress", action="store_true")
     evaluate.set_defaults(func=cmd_evaluate)
+
+    sweep = sub.add_parser("sweep", help="a grid of scenario overrides (team sizes, fusion modes, reward weights, ...): one evaluate or train folder per cell, and a summary table")
+    sweep.add_argument("--grid", required=True, help="the grid's YAML file (or the name of one in train/, e.g. ablation_grid.yaml)")
+    sweep.add_argument("--out", default="runs/sweep", help="output folder: one folder per cell, summary.csv and summary.md; a rerun skips finished cells and resumes the others (default: runs/sweep)")
+    sweep.add_argument("--workers", type=int, default=2, help="cells run at once, one worker each (default: 2)")
+    _backend_args(sweep)
+    sweep.set_defaults(func=cmd_sweep)
 
     demo = sub.add_parser("demo", help="the main job: train the demo DQN, evaluate it against the baselines, render the trained team")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")

@@ -36,10 +36,12 @@ def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_lo
     """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included).
     `distances`: pair_distances(positions) if the caller has them already."""
     d = pair_distances(positions) if distances is None else distances
-    heard = (d <= radius) & active[:, None] & active[None, :]
+    heard = d <= radius
+    if not active.all():
+        heard &= active[:, None] & active[None, :]
     if link_loss > 0:
         heard &= rng.random(heard.shape) >= link_loss
-    np.fill_diagonal(heard, True)
+    heard.ravel()[:: len(heard) + 1] = True  # the diagonal
     return heard
 
 
@@ -62,19 +64,33 @@ def heard_table(heard: np.ndarray, pad: np.ndarray | int) -> tuple[np.ndarray, n
     return np.where(real, order, pad), real
 
 
+class Links:
+    """One hearing pattern's tables (teams keep their links for many steps, so TeamBelief builds
+    these once per pattern): `heard` as floats for formula 13's product, and the heard others of
+    each AUV (`others`, `real`: heard_table padded with the AUV itself)."""
+
+    def __init__(self, heard: np.ndarray):
+        n = len(heard)
+        self.weights = heard.astype(float)
+        self.others, self.real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None])
+        for table in (self.weights, self.others, self.real):
+            table.setflags(write=False)
+
+
 def _clamp(L: np.ndarray, l_max: float) -> np.ndarray:
     """np.clip(L, -l_max, l_max), in place, without np.clip's overhead (the same values)."""
     np.maximum(L, -l_max, out=L)
     return np.minimum(L, l_max, out=L)
 
 
-def heard_sum(heard: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there). Larger ones:
-    over the nonzero increments only, (links x looks) work instead of (N x N x cells), added in
-    ascending j, as BLAS adds them for N <= 8."""
+def heard_sum(heard: np.ndarray, q: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(N, C) Σ_j heard[i, j] q_j. Small teams: heard @ q (BLAS, the cheapest there; `weights`:
+    heard as floats, if the caller has them). Larger ones: over the nonzero increments only,
+    (links x looks) work instead of (N x N x cells), added in ascending j, as BLAS adds them for
+    N <= 8."""
     n, c = q.shape
     if n <= DENSE_SUM_UP_TO:
-        return heard.astype(float) @ q
+        return (heard.astype(float) if weights is None else weights) @ q
     j, cell = np.nonzero(q)  # by originator j
     value = q[j, cell]
     look, i = np.nonzero(heard[:, j].T)  # every (look, listener), by look: ascending j per target
@@ -92,12 +108,14 @@ class TeamBelief:
         self.l_max = l_max
         self.prior = prior_log_odds
         self._own = np.arange(num_auvs)
+        self._links: dict[bytes, Links] = {}  # hearing pattern -> its tables
         self.reset()
 
     def reset(self) -> None:
         self.L = np.full((self.n, self.c), self.prior)
         self.stamp = np.full((self.n, self.c), NEVER, dtype=np.int64)
-        self.heard_others = heard_table(np.zeros((self.n, self.n), dtype=bool), self._own[:, None])
+        links = self.links(np.eye(self.n, dtype=bool))
+        self.heard_others = links.others, links.real
         if self.mode == "exact_once":
             self.evidence = np.zeros((self.n, self.n, self.c))  # [holder, originator, cell]
             self.evidence_step = np.full((self.n, self.n), NEVER, dtype=np.int64)
@@ -106,14 +124,27 @@ class TeamBelief:
     def P(self) -> np.ndarray:
         return probability(self.L)
 
+    def links(self, heard: np.ndarray) -> Links:
+        """The tables of this hearing pattern, built on its first step (at most 64 kept: small teams
+        cycle through a few patterns, large ones rarely repeat one)."""
+        key = heard.tobytes()
+        links = self._links.get(key)
+        if links is None:
+            if len(self._links) >= 64:
+                self._links.clear()
+            links = self._links[key] = Links(heard)
+        return links
+
     def update(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """One step: own observations (Rule 1), then one round of sharing with who was heard."""
         self.stamp[observed] = step  # Rule 1
         # The heard others of each AUV, padded with itself; the observation layer reuses the table.
-        others, _ = self.heard_others = heard_table(heard & ~np.eye(self.n, dtype=bool), self._own[:, None])
+        links = self.links(heard)
+        others = links.others
+        self.heard_others = others, links.real
         their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
-            self._consensus(q, heard, others, their_stamps)
+            self._consensus(q, heard, links, their_stamps)
         elif self.n <= DENSE_SUM_UP_TO:  # small teams: whole arrays beat the bookkeeping
             self._exact_once_dense(q, observed, heard, step)
         else:
@@ -122,27 +153,31 @@ class TeamBelief:
         if others.shape[1]:
             self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
 
-    def _consensus(self, q: np.ndarray, heard: np.ndarray, others: np.ndarray, their_stamps: np.ndarray) -> None:
-        L = self.L + heard_sum(heard, q)  # formula 13, own increment included (i in N_i)
-        if others.shape[1]:
+    def _consensus(self, q: np.ndarray, heard: np.ndarray, links: Links, their_stamps: np.ndarray) -> None:
+        L = self.L + heard_sum(heard, q, links.weights)  # formula 13, own increment included (i in N_i)
+        if links.others.shape[1]:
             # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
-            # padded slot is i itself, whose difference is 0
-            differ = their_stamps != self.stamp[:, None, :]
-            L = L + ((1.0 / self.n) * (differ * (L[others] - L[:, None, :]))).sum(axis=1)
+            # padded slot is i itself, whose difference is 0. In place, the products in the
+            # dense formula's order: (1/N) * (differ * (L_j - L_i)).
+            mixed = L[links.others]
+            mixed -= L[:, None, :]
+            mixed *= their_stamps != self.stamp[:, None, :]
+            mixed *= 1.0 / self.n
+            L += mixed.sum(axis=1)
         self.L = _clamp(L, self.l_max)
 
     def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step."""
-        own = self._own
-        sensed = observed.any(axis=1)
+        own, n = self._own, self.n
         held = self.evidence.copy()
-        self.evidence[own, own] += q
-        self.evidence_step[own, own] = np.where(sensed, step, self.evidence_step[own, own])
+        self.evidence.reshape(n * n, -1)[:: n + 1] += q  # the diagonal (i, i): each AUV's own sum
+        self.evidence_step.reshape(-1)[:: n + 1][observed.any(axis=1)] = step
         offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
         source = offered.argmax(axis=1)  # [i, o]
         self.evidence = self.evidence[source, own[None, :]]
         self.evidence_step = self.evidence_step[source, own[None, :]]
-        self.L = _clamp(self.L + (self.evidence - held).sum(axis=1), self.l_max)
+        fresh = np.subtract(self.evidence, held, out=held).sum(axis=1)
+        self.L = _clamp(self.L + fresh, self.l_max)
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         n, own = self.n, self._own

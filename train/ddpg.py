@@ -26,16 +26,17 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
+from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, cloning_error, pretrain
-from acsla.torchrl_env import make_torchrl_env
+from acsla.torchrl_env import collection, make_torchrl_env
 
 
 def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **cfg.env.overrides)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **collection(cfg.collector), **cfg.env.overrides)
     with env:  # ends the env's worker processes (env.processes > 1) however the run ends
         return train(cfg, env, resume, progress)
 
@@ -52,7 +53,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
     loss, target = make_loss(actor, critic, cfg.ddpg)
     actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher)
+    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q)
     experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -72,7 +73,10 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
         (no replayed batch) the actor only clones: its critic has not learned anything yet."""
         nonlocal updates
-        losses = gradient_step(batch, shown, teacher.weight_at(step))
+        try:
+            losses = gradient_step(batch, shown, teacher.weight_at(step))
+        except TrainingDiverged as err:
+            raise diverged(err, step, updates, checkpoint) from None
         updates += 1
         return losses
 

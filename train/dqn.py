@@ -27,16 +27,17 @@ from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
+from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, agreement, pretrain
-from acsla.torchrl_env import make_torchrl_env
+from acsla.torchrl_env import collection, make_torchrl_env
 
 
 def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete", num_actions=cfg.env.num_actions, processes=cfg.env.processes, **cfg.env.overrides)
+    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete", num_actions=cfg.env.num_actions, processes=cfg.env.processes, **collection(cfg.collector), **cfg.env.overrides)
     with env:  # ends the env's worker processes (env.processes > 1) however the run ends
         return train(cfg, env, resume, progress)
 
@@ -53,7 +54,7 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, optimizer, qnet, teacher)
+    gradient_step = GradientStep(loss, target, optimizer, qnet, teacher, max_abs_q=cfg.run.max_abs_q)
     experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
     replay, demos = experience.replay, experience.demonstrations
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
@@ -70,7 +71,10 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
         """One gradient step: the TD loss on the replayed batch and the teacher's `shown` batch,
         plus the supervised term on whatever carries the teacher's labels."""
         nonlocal updates
-        value = gradient_step(batch, shown, teacher.weight_at(step))
+        try:
+            value = gradient_step(batch, shown, teacher.weight_at(step))
+        except TrainingDiverged as err:
+            raise diverged(err, step, updates, checkpoint) from None
         updates += 1
         return value
 

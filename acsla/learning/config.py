@@ -10,6 +10,7 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 _positive = require_positive
 TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see learning/sasf.py)
 TEACHER_LOSSES = ("margin", "cross_entropy")  # the supervised term on demonstrations (learning/teacher.py)
+POOLS = ("average", "max", "none")  # how the networks meet other input shapes (learning/networks.py)
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,13 @@ class NetSettings:
     coop_channels: list[int] = field(default_factory=lambda: [8, 16])
     hidden: int = 256
     ego_channels: list[int] = field(default_factory=list)  # the egocentric branch (beyond the paper); [] = none
+    # Another region size than training's: each branch's conv output is pooled (average or max) to
+    # the size the training shapes gave, the identity on those shapes; none: the shape is fixed.
+    pool: str = "average"
 
     def check(self, prefix: str) -> None:
+        if self.pool not in POOLS:
+            raise ConfigError(f"{prefix}.pool", f"must be one of {', '.join(POOLS)}, got {self.pool!r}")
         if not self.map_channels or not self.coop_channels or min(self.map_channels + self.coop_channels) < 1:
             raise ConfigError(f"{prefix}.map_channels", "conv widths must be non-empty lists of positive integers")
         if self.ego_channels and min(self.ego_channels) < 1:
@@ -147,6 +153,7 @@ class RunSettings:
     best_min_accuracy: float = 0.99  # best.pt = the shortest eval search time at or above this accuracy
     out: str = "runs/dqn"
     logger: str = "csv"  # csv or tensorboard
+    max_abs_q: float = 1e6  # a gradient update whose |Q| exceeds this stops the run (divergence)
 
     def check(self, prefix: str) -> None:
         _positive(prefix, total_steps=self.total_steps, log_every=self.log_every, eval_every=self.eval_every, eval_episodes=self.eval_episodes, checkpoint_every=self.checkpoint_every)
@@ -154,6 +161,39 @@ class RunSettings:
             raise ConfigError(f"{prefix}.best_min_accuracy", f"must be in [0, 1], got {self.best_min_accuracy}")
         if self.logger not in ("csv", "tensorboard"):
             raise ConfigError(f"{prefix}.logger", f"must be csv or tensorboard, got {self.logger!r}")
+        if not self.max_abs_q > 0 or self.max_abs_q == float("inf"):
+            raise ConfigError(f"{prefix}.max_abs_q", f"must be a finite number > 0, got {self.max_abs_q}")
+
+
+COLLECTOR_BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class CollectorConfig:
+    """Where the batched scenarios are stepped: `local` (this process, or env.processes local
+    worker processes) or `ray` (collector.num_workers Ray actors, acsla/ray_env_workers.py; the
+    learner stays in this process). `address`: "" starts a local Ray instance, `auto` joins this
+    node's cluster, HOST:PORT a head node (as `acsla evaluate --address`)."""
+
+    backend: str = "local"
+    num_workers: int = 1
+    address: str = ""
+
+    def check(self, prefix: str) -> None:
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise ConfigError(f"{prefix}.backend", f"must be one of {', '.join(COLLECTOR_BACKENDS)}, got {self.backend!r}")
+        _positive(prefix, num_workers=self.num_workers)
+        if self.backend == "local" and (self.num_workers != 1 or self.address):
+            raise ConfigError(f"{prefix}.num_workers" if self.num_workers != 1 else f"{prefix}.address", "only with collector.backend ray (local worker processes are env.processes)")
+
+
+def check_collection(env: EnvConfig, collector: CollectorConfig) -> None:
+    """The rules between env and collector: one kind of workers, at least a scenario each."""
+    if collector.backend == "ray":
+        if env.processes != 1:
+            raise ConfigError("env.processes", "must be 1 with collector.backend ray (the Ray workers are collector.num_workers)")
+        if collector.num_workers > env.num_envs:
+            raise ConfigError("collector.num_workers", f"must be at most env.num_envs ({env.num_envs}): each worker steps at least one scenario, got {collector.num_workers}")
 
 
 @dataclass(frozen=True)
@@ -165,6 +205,10 @@ class DQNConfig:
     dqn: DQNSettings = field(default_factory=DQNSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=RunSettings)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 @dataclass(frozen=True)
@@ -207,6 +251,10 @@ class DDPGConfig:
     ddpg: DDPGSettings = field(default_factory=DDPGSettings)
     teacher: TeacherSettings = field(default_factory=TeacherSettings)
     run: RunSettings = field(default_factory=lambda: RunSettings(out="runs/ddpg"))
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+
+    def check(self, prefix: str) -> None:
+        check_collection(self.env, self.collector)
 
 
 def load_config(cls: type, path: str | Path, assignments: dict[str, Any] | None = None):
