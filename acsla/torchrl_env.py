@@ -44,7 +44,7 @@ class SearchEnv(EnvBase):
         if actions == "discrete" and num_actions < 2:
             raise ConfigError("num_actions", f"must be >= 2, got {num_actions}")
         if not 1 <= processes <= num_envs:
-            raise ConfigError("processes", f"must be between 1 and num_envs ({num_envs}): each worker steps at least one scenario, got {processes}")
+            raise ConfigError("processes", f"must be between 1 and num_envs ({num_envs}): each process steps at least one scenario, got {processes}")
         if ray_workers and (processes != 1 or ray_workers > num_envs):
             raise ConfigError("ray_workers", f"needs processes 1 and at most num_envs ({num_envs}) workers, got {ray_workers} (processes {processes})")
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
@@ -189,7 +189,7 @@ class SearchEnv(EnvBase):
 def make_torchrl_env(scenario: str | Scenario = "paper", num_envs: int = 1, seed: int | None = None, actions: str = "discrete", num_actions: int = 7, processes: int = 1,
                      ray_workers: int = 0, ray_address: str | None = None, **overrides) -> SearchEnv:
     """A TorchRL EnvBase with `num_envs` scenarios batched inside (batch_size [num_envs]), in this
-    process, split over `processes` worker processes, or over `ray_workers` Ray actors."""
+    process, split over it and `processes` - 1 worker processes, or over `ray_workers` Ray actors."""
     return SearchEnv(load_scenario(scenario, overrides), num_envs=num_envs, seed=seed, actions=actions, num_actions=num_actions, processes=processes,
                      ray_workers=ray_workers, ray_address=ray_address)
 

@@ -5,7 +5,7 @@ env:
   scenario: paper
   overrides: {}          # scenario fields, e.g. {"episode.k_max": 300, "fusion.mode": exact_once}
   num_envs: 4            # scenarios batched inside the TorchRL env
-  processes: 1           # worker processes stepping them (1: in this process; 2 uses both cores)
+  processes: 1           # processes stepping them: this one and processes - 1 workers (2 uses both cores)
 sasf:
   learner: 0             # the AUV whose transitions train the policy
   train_on: learner      # learner (the paper) or team: every AUV's transitions fill the replay

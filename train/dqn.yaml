@@ -5,7 +5,7 @@ env:
   scenario: paper
   overrides: {}          # scenario fields, e.g. {"episode.k_max": 300, "fusion.mode": exact_once}
   num_envs: 4            # scenarios batched inside the TorchRL env
-  processes: 1           # worker processes stepping them (1: in this process; 2 uses both cores)
+  processes: 1           # processes stepping them: this one and processes - 1 workers (2 uses both cores)
   num_actions: 7         # heading changes evenly spaced over [-θ_max, θ_max]
 sasf:
   learner: 0             # the AUV whose transitions train the policy

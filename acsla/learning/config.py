@@ -19,13 +19,13 @@ class EnvConfig:
     overrides: dict[str, Any] = field(default_factory=dict)  # scenario fields, e.g. {"episode.k_max": 300}
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
-    processes: int = 1  # worker processes stepping the batched scenarios (1: in this process; acsla/env_workers.py)
+    processes: int = 1  # processes stepping the batched scenarios: this one and processes - 1 workers (acsla/env_workers.py)
 
     def check(self, prefix: str) -> None:
         if self.num_envs < 1 or self.num_actions < 2:
             raise ConfigError(f"{prefix}.num_envs" if self.num_envs < 1 else f"{prefix}.num_actions", "num_envs must be >= 1 and num_actions >= 2")
         if not 1 <= self.processes <= self.num_envs:
-            raise ConfigError(f"{prefix}.processes", f"must be between 1 and num_envs ({self.num_envs}): each worker steps at least one scenario, got {self.processes}")
+            raise ConfigError(f"{prefix}.processes", f"must be between 1 and num_envs ({self.num_envs}): each process steps at least one scenario, got {self.processes}")
 
 
 @dataclass(frozen=True)
@@ -170,8 +170,8 @@ COLLECTOR_BACKENDS = ("local", "ray")
 
 @dataclass(frozen=True)
 class CollectorConfig:
-    """Where the batched scenarios are stepped: `local` (this process, or env.processes local
-    worker processes) or `ray` (collector.num_workers Ray actors, acsla/ray_env_workers.py; the
+    """Where the batched scenarios are stepped: `local` (this process, or it and env.processes - 1
+    local worker processes) or `ray` (collector.num_workers Ray actors, acsla/ray_env_workers.py; the
     learner stays in this process). `address`: "" starts a local Ray instance, `auto` joins this
     node's cluster, HOST:PORT a head node (as `acsla evaluate --address`)."""
 
