@@ -340,35 +340,33 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
                 demonstration_steps: int = 10, out=print) -> dict[str, float]:
     """TorchRL env frames/s for several batch sizes (scenarios inside one env, in this process)
-    with the speed-up of the largest batch over the smallest; frames/s at B = 4 in this process and
-    split over `processes` processes (best of `repeats` interleaved rounds) and their ratio; and the
-    gradient updates/s of the DQN and the DDPG as their demo configs train them (see
+    with the speed-up of the largest batch over the smallest, and at B = 4 in this process and
+    split over `processes` processes with their ratio (best of `repeats` rounds, all taking turns);
+    and the gradient updates/s of the DQN and the DDPG as their demo configs train them (see
     _learner_round), measured on one torch thread as the training scripts set it."""
     import torch
 
     from acsla.torchrl_env import make_torchrl_env
 
     torch.set_num_threads(1)
-    figures: dict[str, float] = {}
     generator = torch.Generator().manual_seed(0)
-    for b in batches:
-        with make_torchrl_env(scenario, num_envs=b, seed=0) as env:
-            fps = _frames_round(env, steps, generator)
-        figures[f"frames_per_s_B{b}"] = fps
-        out(f"B = {b:2d}: {fps:7.1f} env frames/s ({steps} steps of {b} scenarios, in one process)")
-    speedup = figures[f"frames_per_s_B{batches[-1]}"] / figures[f"frames_per_s_B{batches[0]}"]
-    figures["speedup"] = speedup
-    out(f"B={batches[-1]}/B={batches[0]} frames/s speed-up: {speedup:.2f}")
-
-    envs = {n: make_torchrl_env(scenario, num_envs=4, seed=0, processes=n) for n in (1, processes)}
+    envs = {f"B{b}": make_torchrl_env(scenario, num_envs=b, seed=0) for b in sorted({*batches, 4})}
+    envs["split"] = make_torchrl_env(scenario, num_envs=4, seed=0, processes=processes)
     try:
-        for env in envs.values():  # warm-up: the workers' first steps
+        for env in envs.values():  # warm-up: the first steps allocate, the workers start theirs
             _frames_round(env, 2, generator)
-        best = _interleaved({n: (lambda e=e: 1.0 / _frames_round(e, steps, generator)) for n, e in envs.items()}, repeats)
+        best = _interleaved({name: (lambda e=e: 1.0 / _frames_round(e, steps, generator)) for name, e in envs.items()}, repeats)
     finally:
         for env in envs.values():
             env.close()
-    one, many = 1.0 / best[1], 1.0 / best[processes]
+    fps = {name: 1.0 / t for name, t in best.items()}
+    figures = {f"frames_per_s_B{b}": fps[f"B{b}"] for b in batches}
+    for b in batches:
+        out(f"B = {b:2d}: {fps[f'B{b}']:7.1f} env frames/s ({steps} steps of {b} scenarios, in one process; best of {repeats} rounds)")
+    speedup = fps[f"B{batches[-1]}"] / fps[f"B{batches[0]}"]
+    figures["speedup"] = speedup
+    out(f"B={batches[-1]}/B={batches[0]} frames/s speed-up: {speedup:.2f}")
+    one, many = fps["B4"], fps["split"]
     figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
     out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} processes (env.processes={processes}): ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
