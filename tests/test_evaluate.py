@@ -45,8 +45,10 @@ def test_cli_evaluate_writes_tables_and_plots_and_resumes(tmp_path, capsys):
     assert (out / "episodes.csv").read_bytes() == torn  # the same seeded episode, the same row
     # a kill before the header reached the disk leaves an empty file: the resume writes it first
     (out / "episodes.csv").write_bytes(b"")
-    assert main(args) == 0
-    assert sorted((out / "episodes.csv").read_bytes().splitlines()) == sorted(torn.splitlines())  # rows in the order they finished
+    one = ["evaluate", "--policy", "lawnmower", "--targets", "2", "--episodes", "1", "--out", str(out), "--workers", "1", *QUICK]
+    assert main(one) == 0
+    header, *rows = torn.splitlines(keepends=True)
+    assert (out / "episodes.csv").read_bytes() == header + next(r for r in rows if r.startswith(b"lawnmower,2,") and b",0," in r)
 
 
 def test_jobs_run_episode_major(tmp_path):

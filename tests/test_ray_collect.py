@@ -37,11 +37,12 @@ def test_ray_collection_trains_exactly_as_the_local_env(tmp_path, ray_session, a
     """Two Ray workers over three scenarios, the teacher labelling on them (DAgger), and a resume
     across backends: the networks end bit for bit where a local run's do."""
     local = run(algorithm, tmp_path / "local", teacher=TEACHER)
-    on_ray = run(algorithm, tmp_path / "ray", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2})
-    run(algorithm, tmp_path / "mixed", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2}, run={"total_steps": 8})
-    mixed = run(algorithm, tmp_path / "mixed", resume=True, teacher=TEACHER)  # resumed on the local env
+    states = [run(algorithm, tmp_path / "ray", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2})]
+    if algorithm == "dqn":  # resumed across backends (the resume itself is the algorithms' shared code)
+        run(algorithm, tmp_path / "mixed", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2}, run={"total_steps": 8})
+        states.append(run(algorithm, tmp_path / "mixed", resume=True, teacher=TEACHER))  # on the local env
     net = "qnet" if algorithm == "dqn" else "actor"
-    for state in (on_ray, mixed):
+    for state in states:
         assert state["step"] == 16 and state["updates"] == local["updates"] > 0
         for key, value in local[net].items():
             assert torch.equal(value, state[net][key]), key
