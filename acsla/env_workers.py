@@ -129,7 +129,7 @@ class SplitBatch:
     """The `num_envs` scenarios split over `processes` processes: slice 0 in this one (the
     driver), each other slice in a worker. The driver steps its own slice while the workers step
     theirs, so the workers' messages travel while it computes, and on 2 cores no process waits
-    idle for the others (measured against `processes` workers and an idle driver: see README)."""
+    idle for the others (measured faster than `processes` workers beside an idle driver)."""
 
     def __init__(self, scenario, num_envs: int, seed: int, processes: int):
         if processes < 2:
