@@ -100,13 +100,13 @@ def heard_sum(heard: np.ndarray, q: np.ndarray, weights: np.ndarray | None = Non
 class TeamBelief:
     """The maps and time stamps of one team, updated once per decision step."""
 
-    def __init__(self, num_auvs: int, num_cells: int, mode: str, l_max: float, prior_log_odds: float = 0.0):
+    def __init__(self, num_auvs: int, num_cells: int, mode: str, l_max: float, prior_log_odds: float | np.ndarray = 0.0):
         if mode not in MODES:
             raise ValueError(f"fusion mode must be one of {MODES}, got {mode!r}")
         self.n, self.c = num_auvs, num_cells
         self.mode = mode
         self.l_max = l_max
-        self.prior = prior_log_odds
+        self.prior = prior_log_odds  # one value, or one per cell
         self._own = np.arange(num_auvs)
         self._links: dict[bytes, Links] = {}  # hearing pattern -> its tables
         self.reset()

@@ -241,15 +241,24 @@ class Mission:
                 raise ConfigError(f"{prefix}.waypoints[{i}]", "must hold at least one [x, y] waypoint")
 
 
+ROCK_CELLS = ("empty", "prior")
+
+
 @dataclass(frozen=True)
 class Belief:
     prior: float = 0.5  # P_{g,0}
     p_plus: float = 0.99  # declared a target above this
     p_minus: float = 0.01  # declared empty below this
     l_max: float = 9.210340371976184  # |log-odds| clamp, ln 1e4: a belief can always be revised
+    # Cells whose centre a rock covers: "empty" starts them decided empty (log-odds l_max), since
+    # the rocks are charted and no target is ever placed under one; "prior" gives them P_{g,0} like
+    # any cell (no sonar sees under a rock, so they are never decided and no episode ends).
+    rock_cells: str = "empty"
 
     def check(self, prefix: str) -> None:
         _inside(prefix, "prior", self.prior, 0, 1)
+        if self.rock_cells not in ROCK_CELLS:
+            raise ConfigError(f"{prefix}.rock_cells", f"must be one of {', '.join(ROCK_CELLS)}, got {self.rock_cells!r}")
         _inside(prefix, "p_plus", self.p_plus, 0.5, 1)
         _inside(prefix, "p_minus", self.p_minus, 0, 0.5)
         _positive(prefix, l_max=self.l_max)
@@ -519,7 +528,8 @@ def _resolve_heightmap(data: dict[str, Any], source: Path | None) -> None:
 def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
     """A recorded scenario in today's terms: one written before a field existed ran what that
     field's older behaviour was. Before the physics presets: the reference setting; before the
-    lawnmower's re-acquisition phase: lanes flown again."""
+    lawnmower's re-acquisition phase: lanes flown again; before belief.rock_cells, with rocks on
+    the chart: the prior under them too (without rocks the field changes nothing)."""
     data = dict(data)
     physics = data.get("physics")
     if isinstance(physics, dict) and "preset" not in physics:
@@ -527,6 +537,9 @@ def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
     planners = data.get("planners")
     if isinstance(planners, dict) and "lawnmower_reacquire" not in planners:
         data["planners"] = {**planners, "lawnmower_reacquire": False}
+    belief = data.get("belief")
+    if data.get("obstacles") and isinstance(belief, dict) and "rock_cells" not in belief:
+        data["belief"] = {**belief, "rock_cells": "prior"}
     return data
 
 

@@ -19,6 +19,7 @@ from dm_env import specs
 from acsla import reward as R
 from acsla.belief import CellwiseCache, log_odds, probability, scan_increments
 from acsla.fusion import TeamBelief, neighbours
+from acsla.grid import cells_clear_of
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
 from acsla.observation import ObservationBuilder
 from acsla.scenario import Scenario, load_scenario
@@ -43,6 +44,18 @@ class TeamView:
     observation: dict[str, np.ndarray]
 
 
+def prior_log_odds(scenario: Scenario) -> np.ndarray:
+    """Every cell's starting log-odds: P_{g,0}, or decided empty under a charted rock
+    (belief.rock_cells)."""
+    b, cells = scenario.belief, scenario.region.num_cells
+    L0 = np.full(cells, float(log_odds(b.prior)))
+    if b.rock_cells == "empty":
+        covered = np.ones(cells, dtype=bool)
+        covered[cells_clear_of(scenario.region, scenario.obstacles)] = False
+        L0[covered] = b.l_max  # L is the log-odds of absence (SPEC §3): as sure of empty as a map gets
+    return L0
+
+
 class CooperativeSearch(base.Task):
     """SPEC §3-§8 on top of the world layer."""
 
@@ -53,7 +66,7 @@ class CooperativeSearch(base.Task):
         self.num_auvs = scenario.team.num_auvs
         self.num_cells = scenario.region.num_cells
         b = scenario.belief
-        self.belief = TeamBelief(self.num_auvs, self.num_cells, scenario.fusion.mode, b.l_max, float(log_odds(b.prior)))
+        self.belief = TeamBelief(self.num_auvs, self.num_cells, scenario.fusion.mode, b.l_max, prior_log_odds(scenario))
         obs = scenario.observation
         self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma, obs.ego_cells, obs.ego_resolution, (b.p_minus, b.p_plus))
         self._dropouts: dict[int, list[int]] = {}  # step -> the AUVs failing before it

@@ -250,3 +250,29 @@ def test_lawnmower_reacquires_what_its_lanes_missed_on_steep_terrain_and_after_a
     assert env.task.done and summary["search_time"] < 400 and summary["accuracy"] == 1.0, summary
     env, *_ = run("lawnmower", env=make_env(terrain, seed=0, **faults, **{"planners.lawnmower_reacquire": False}))
     assert not env.task.done and env.task.episode_summary()["hit_k_max"] == 1.0
+
+
+ROCK = {"obstacles": [{"x": 10.5, "y": 10.5, "radius": 1.6, "height": 1.0}]}
+
+
+def test_cells_under_a_charted_rock_start_decided_empty_and_the_search_ends():
+    """belief.rock_cells: no target lies under a rock and no sonar sees under one, so the map
+    starts those cells decided empty (the default) or, with "prior", at P_{g,0} like any cell."""
+    from acsla.belief import probability
+    from acsla.grid import cells_clear_of
+
+    env, _, _, _ = run("greedy", env=make_env("small", seed=0, **ROCK))
+    task = env.task
+    sc = task.scenario
+    covered = np.setdiff1d(np.arange(sc.region.num_cells), cells_clear_of(sc.region, sc.obstacles))
+    assert covered.size == 9  # the 3 x 3 cell centres within 1.6 m of (10.5, 10.5)
+    assert task.done and task.episode_summary()["accuracy"] == 1.0 and task.step < sc.episode.k_max
+    task.initialize_episode(env.physics)
+    P = task.belief.P
+    assert np.allclose(P[:, covered], probability(sc.belief.l_max)) and P[:, covered].max() < sc.belief.p_minus
+    open_cells = np.setdiff1d(np.arange(sc.region.num_cells), covered)
+    assert np.all(P[:, open_cells] == sc.belief.prior)
+    uniform = make_env("small", seed=0, **ROCK, **{"belief.rock_cells": "prior"}).task
+    assert np.all(uniform.belief.P == sc.belief.prior)
+    with pytest.raises(Exception, match=r"belief\.rock_cells.*must be one of empty, prior"):
+        load_scenario("small", {**ROCK, "belief.rock_cells": "unknown"})

@@ -55,6 +55,7 @@ belief:
   p_plus: 0.99
   p_minus: 0.01
   l_max: 9.210340371976184   # ln 1e4
+  rock_cells: empty          # cells under a charted rock start decided empty (prior: P_0 there too, never decided)
 fusion:
   mode: consensus            # or exact_once
   link_loss: 0.0
