@@ -512,3 +512,15 @@ def test_cli_subprocess_missing_scenario(tmp_path):
     assert lines[0].startswith("acsla: error: scenario: no shipped scenario 'nosuch'")
     assert proc.stdout == ""
     assert not (tmp_path / "mission.mp4").exists()
+
+
+def test_a_recorded_scenario_reads_with_the_behaviour_it_ran():
+    """Folders written before a field existed resume with that field's older behaviour."""
+    from acsla.scenario import as_recorded
+
+    rock = {"x": 5.0, "y": 5.0, "radius": 1.0, "height": 1.0}
+    old = as_recorded({"obstacles": [rock], "belief": {"prior": 0.5}, "physics": {"timestep": 0.01}, "planners": {}})
+    assert old["belief"]["rock_cells"] == "prior" and old["physics"]["preset"] == "reference"
+    assert old["planners"]["lawnmower_reacquire"] is False
+    assert "rock_cells" not in as_recorded({"obstacles": [], "belief": {"prior": 0.5}})["belief"]  # no rocks: nothing to keep
+    assert as_recorded({"obstacles": [rock], "belief": {"rock_cells": "empty"}})["belief"]["rock_cells"] == "empty"
