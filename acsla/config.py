@@ -126,12 +126,16 @@ def _convert(value: Any, tp: Any, field: str) -> Any:
 
 
 def build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
-    """Build dataclass `cls` from a mapping; missing keys take the dataclass defaults."""
+    """Build dataclass `cls` from a mapping; missing keys take the dataclass defaults. A key named
+    in the class's RETIRED mapping (removed field -> what replaced it) is refused with that advice."""
     hints = typing.get_type_hints(cls)
     known = {f.name: f for f in dataclasses.fields(cls)}
+    retired: dict[str, str] = getattr(cls, "RETIRED", {})
     kwargs = {}
     for key, value in data.items():
         name = f"{prefix}.{key}" if prefix else str(key)
+        if key in retired:
+            raise ConfigError(name, f"no longer a setting: {retired[key]}")
         if key not in known:
             raise ConfigError(name, f"unknown key (known keys here: {', '.join(sorted(known))})")
         kwargs[key] = _convert(value, hints[key], name)

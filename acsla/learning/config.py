@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from acsla.config import ConfigError, apply_overrides, build, read_yaml, require_positive
 
@@ -20,6 +20,8 @@ class EnvConfig:
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
     processes: int = 1  # processes stepping the batched scenarios: this one and processes - 1 workers (acsla/env_workers.py)
+    # Removed fields and what replaced them (config.build refuses them with this advice).
+    RETIRED: ClassVar[dict[str, str]] = {"threads": "use env.processes (threads could not overlap the Python between MuJoCo's calls; processes = this process and processes - 1 workers)"}
 
     def check(self, prefix: str) -> None:
         if self.num_envs < 1 or self.num_actions < 2:
