@@ -355,9 +355,14 @@ def report(out: Path, rows: list[dict[str, Any]], scenario, policies: list[str],
     (out / "details.md").write_text(details(shown, labels) + (f"\nPaired on seeds (negative: faster than {REFERENCE}):\n\n" + comparison if comparison else ""))
     named = {(labels[policies.index(k[0])], *k[1:]): v for k, v in curves.items() if k[0] in policies}
     first = num_auvs[0]
-    entropy_plot({k: v for k, v in named.items() if k[2] == first}, out / "entropy.png", "targets", f"Team-map entropy, {first} AUVs (mean of {episodes} episodes)")
+    plots = [(out / "entropy.png", {k: v for k, v in named.items() if k[2] == first}, "targets", f"Team-map entropy, {first} AUVs (mean of {episodes} episodes)")]
     if len(num_auvs) > 1:
-        entropy_plot({k: v for k, v in named.items() if k[1] == targets[0]}, out / "entropy_by_team_size.png", "num_auvs", f"Team-map entropy by team size, {targets[0]} targets")
+        plots.append((out / "entropy_by_team_size.png", {k: v for k, v in named.items() if k[1] == targets[0]}, "num_auvs", f"Team-map entropy by team size, {targets[0]} targets"))
+    for path, shown_curves, by, title in plots:
+        if shown_curves:
+            entropy_plot(shown_curves, path, by, title)
+        else:  # rows copied without their curves.npz, say: the tables stand, the plot cannot be drawn
+            text += f"\n\n({path.name} not drawn: {out} holds no entropy curves for these episodes)"
     maps = {}
     stored = Curves(out)
     for p, label in zip(policies, labels):
