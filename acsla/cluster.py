@@ -395,9 +395,7 @@ def bench(scenario, policies: list[str], targets: list[int], num_auvs: list[int]
 def _round_trips(payload: dict, calls: int = 200) -> dict[str, float]:
     """Median seconds from submit() to result() of `len(payload)` on one worker of each backend:
     the cost of handing an episode over and taking its result back, without the episode."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    from acsla.evaluate import _worker_init
+    from acsla.evaluate import local_pool
 
     def median(ex) -> float:
         ex.submit(len, payload).result()  # warm
@@ -409,7 +407,7 @@ def _round_trips(payload: dict, calls: int = 200) -> dict[str, float]:
         ex.shutdown()
         return sorted(times)[calls // 2]
 
-    return {"local": median(ProcessPoolExecutor(1, initializer=_worker_init)), "ray": median(executor("ray", None, 1, quiet=True))}
+    return {"local": median(local_pool(1)), "ray": median(executor("ray", None, 1, quiet=True))}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,6 +13,7 @@ import copy
 import csv
 import json
 import math
+import multiprocessing
 import os
 import re
 import signal
@@ -55,6 +56,13 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
+
+
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes for episodes, forked whatever the default start method: importing torchrl
+    switches it to spawn, whose workers import everything again (the demo evaluates right after
+    training)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init)
 
 
 def _worker_init() -> None:
@@ -208,7 +216,7 @@ def evaluate(
     fields = [*KEY, "fusion", *METRICS]
     # A run killed right after it created the file leaves it empty: it still needs its header.
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
-    pool = executor if executor is not None else ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    pool = executor if executor is not None else local_pool(workers)
     with csv_path.open("a", newline="") as f, pool:
         writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         if new_file:

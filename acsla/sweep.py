@@ -19,12 +19,11 @@ import copy
 import csv
 import itertools
 import json
-import multiprocessing
 import re
 import shutil
 import time
 import uuid
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -409,7 +408,7 @@ def run(grid: Grid, out: Path, backend: str = "local", address: str | None = Non
 
 
 def _sweep(grid: Grid, out: Path, workers: int, executor: Executor | None, on_cell, say) -> list[dict[str, Any]]:
-    from acsla.evaluate import _stop_workers, _worker_init
+    from acsla.evaluate import _stop_workers, local_pool
 
     start = time.perf_counter()
     token = uuid.uuid4().hex  # the workers check that they see this file, so their cells land here
@@ -419,9 +418,7 @@ def _sweep(grid: Grid, out: Path, workers: int, executor: Executor | None, on_ce
     running = f", {min(workers, len(todo))} at a time on {where}" if todo else ""
     say(f"sweep: {len(grid.cells)} cells, {len(grid.cells) - len(todo)} finished already, {len(todo)} to run{running}")
     if todo:
-        # Forked, whatever the default: importing torchrl makes it spawn, whose workers import everything again
-        fork = multiprocessing.get_context("fork")
-        pool = executor if executor is not None else ProcessPoolExecutor(min(workers, len(todo)), mp_context=fork, initializer=_worker_init)
+        pool = executor if executor is not None else local_pool(min(workers, len(todo)))
         with pool:
             futures = {pool.submit(run_cell, c.job, str(out / c.name), token): c for c in todo}
             try:
