@@ -86,7 +86,33 @@ def cmd_train(args: argparse.Namespace) -> int:
     except TrainingDiverged as err:
         print(f"acsla train: {err}", file=sys.stderr)
         return 1
-    print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/")
+    curve = ""
+    if cfg.run.logger == "csv":  # (TensorBoard draws its own)
+        from acsla.plots import run_scalars, training_curves
+
+        try:
+            scalars = run_scalars(cfg.run.out)
+        except ValueError:  # no periodic evaluation yet: the run stopped before run.eval_every
+            scalars = None
+        if scalars is not None:
+            training_curves({Path(config).stem: scalars}, Path(cfg.run.out) / "training_curve.png")
+            curve = f", its training curve {Path(cfg.run.out) / 'training_curve.png'}"
+    print(f"trained {args.algorithm}: checkpoint {checkpoint}, metrics in {cfg.run.out}/{curve}")
+    return 0
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    from acsla.plots import run_scalars, training_curves
+
+    labels = args.label or [Path(r).name for r in args.runs]
+    if len(labels) != len(args.runs):
+        raise ConfigError("--label", f"one per run: {len(args.runs)} runs, {len(labels)} labels")
+    try:
+        runs = {label: run_scalars(run) for label, run in zip(labels, args.runs)}
+    except ValueError as err:
+        raise ConfigError("curves", str(err)) from None
+    training_curves(runs, Path(args.out))
+    print(f"wrote {args.out}: the periodic evaluations of {len(runs)} run(s) against their baselines")
     return 0
 
 
@@ -333,6 +359,12 @@ def make_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue from <run.out>/checkpoint.pt")
     train.add_argument("--no-progress", action="store_true")
     train.set_defaults(func=cmd_train)
+
+    curves = sub.add_parser("curves", help="plot training runs: periodic evaluations' search time against the baselines, team entropy, r_s (PNG)")
+    curves.add_argument("runs", nargs="+", help="run folders (a run.out, or a scalars folder as in docs/results/learning)")
+    curves.add_argument("--label", nargs="+", default=None, help="one legend label per run (default: the folder names)")
+    curves.add_argument("--out", required=True, help="the PNG to write")
+    curves.set_defaults(func=cmd_curves)
 
     export = sub.add_parser("export", help="copy a training checkpoint's policy alone into a small file (for sharing, docs, evaluate and render)")
     export.add_argument("checkpoint", help="a training checkpoint, e.g. runs/dqn/checkpoint.pt")

@@ -1,4 +1,5 @@
-"""Pictures of an evaluation: entropy curves (paper Fig. 7/8) and a final team map (Fig. 6)."""
+"""Pictures of an evaluation (entropy curves, paper Fig. 7/8, and a final team map, Fig. 6) and of
+training runs (their periodic evaluations against the baselines)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,6 +59,17 @@ def team_map_plot(maps: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, ce
     plt.close(fig)
 
 
+def run_scalars(folder: str | Path) -> Path:
+    """The folder of a run's CSV scalars, given the run's `run.out` (<out>/<algorithm>/scalars), its
+    <algorithm> folder, or the scalars folder itself (as docs/results/learning keeps them). Raises
+    ValueError naming the folder if it holds no periodic evaluation."""
+    folder = Path(folder)
+    for candidate in (folder, folder / "scalars", *sorted(folder.glob("*/scalars"))):
+        if (candidate / "eval" / "learned" / "search_time.csv").exists():
+            return candidate
+    raise ValueError(f"{folder}: no periodic evaluation logged there (expected eval/learned/search_time.csv under it, its scalars/ or */scalars/: a CSV-logged acsla train run)")
+
+
 def training_curves(runs: dict[str, Path], path: Path) -> None:
     """From TorchRL CSV logs (<run>/<algorithm>/scalars/*.csv): the periodic evaluation's search
     time against the baselines', the team-map entropy of the training scenarios, and the learner's
@@ -75,8 +87,11 @@ def training_curves(runs: dict[str, Path], path: Path) -> None:
         for baseline in sorted(p.name for p in (scalars / "eval").iterdir() if p.is_dir() and p.name != "learned") if (scalars / "eval").exists() else []:
             if baseline not in baselines_drawn:
                 b = series(scalars, f"eval/{baseline}/search_time")  # the same seeds every time: one level
-                axes[0].axhline(b[:, 1].mean(), ls="--", color="grey", lw=1)
-                axes[0].annotate(baseline, (0, b[:, 1].mean()), xycoords=("axes fraction", "data"), xytext=(2, 2), textcoords="offset points", fontsize=8, color="grey")
+                level = b[:, 1].mean()
+                side = len(baselines_drawn) % 2  # alternate sides: close levels stay readable
+                axes[0].axhline(level, ls="--", color="grey", lw=1)
+                axes[0].annotate(f"{baseline} {level:.0f}", (side, level), xycoords=("axes fraction", "data"), xytext=(-2 if side else 2, 2), textcoords="offset points",
+                                 fontsize=8, color="grey", ha="right" if side else "left")
                 baselines_drawn.add(baseline)
         for ax, name in ((axes[1], "team_entropy"), (axes[2], "reward/uncertainty")):
             v = series(scalars, name)
