@@ -78,14 +78,17 @@ def _worker_init() -> None:
         pass
 
 
-def play(env, policy, seed: int) -> dict[str, float]:
-    """One episode of `policy` in a dm_env made by acsla.make_env, from the episode `seed` names."""
+def play(env, policy, seed: int, on_step: Callable[[], None] | None = None) -> dict[str, float]:
+    """One episode of `policy` in a dm_env made by acsla.make_env, from the episode `seed` names;
+    `on_step` (if given) looks at the task after every step."""
     task = env.task
     task.reseed(seed)
     step = env.reset()
     policy.reset(task)
     while not step.last():
         step = env.step(policy.act(task.view(step.observation)))
+        if on_step is not None:
+            on_step()
     return task.episode_summary()
 
 

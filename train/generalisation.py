@@ -31,9 +31,9 @@ CELLS = [  # (folder, scenario, region side in m (1 m cells), team sizes)
     ("trench_60m", "trench", 60, [16]),
 ]
 TERRAIN = {"paper": "paper (trained)", "rocky": "canyon", "seamount": "seamount", "trench": "trench"}
-# The canyon is the rocky scenario's heightmap without its rocks: the cells the rocks hide are
-# never decided, so with them every policy runs to k_max (measured: greedy 2,000 steps with the
-# rocks, 133 without, seed 0).
+# The canyon is the rocky scenario's heightmap without its rocks. When the table was measured the
+# cells under the rocks were never decided, so with them every policy ran to k_max (greedy, seed 0:
+# 2,000 steps with the rocks, 133 without); belief.rock_cells now starts them decided empty.
 TERRAIN_SETTINGS = {"rocky": {"obstacles": "[]"}}
 POLICIES = ["docs/models/acsla_ddpg_teacher.pt", "docs/models/acsla_dqn_dagger.pt", "greedy", "lawnmower"]
 SETTINGS = {"fusion.mode": "exact_once", "episode.k_max": "2000", "team.start.centre": "[8, 8]", "team.start.within_communication": "false"}
