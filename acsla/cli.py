@@ -181,14 +181,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from acsla import cluster
     from acsla.evaluate import evaluate, report
     from acsla.folder_lock import hold
-    from acsla.policies import BASELINES
+    from acsla.policies import PLANNERS
 
     scenario = _load(args)
     # The scenario's own team size and target count stand unless an option names others
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
     for name in args.policy:
-        _check_policy(name, BASELINES, scenario)
+        _check_policy(name, PLANNERS, scenario)
     for n in num_auvs:  # validate every configuration before any work starts
         for t in targets:
             from acsla.scenario import load_scenario

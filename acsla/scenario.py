@@ -357,6 +357,11 @@ class Planners:
     greedy_horizon: int = 3  # decision steps looked ahead per candidate turn
     greedy_candidates: int = 7  # evenly spaced heading changes in [-theta_max, theta_max]
     greedy_min_gain: float = 0.05  # nats; below this the greedy planner heads for the frontier
+    lookahead_horizon: int = 4  # look-ahead planner: decision steps looked ahead per turn sequence (a turn, a second turn, then straight on); >= 2
+    lookahead_candidates: int = 7  # evenly spaced heading changes in [-theta_max, theta_max] at each of its two decisions (K^2 sequences)
+    lookahead_min_value: float = 1.0  # log-odds (summed over cells, capped at what each needs); below this it heads for the frontier
+    lookahead_cluster_radius: float = 3.0  # m; a frontier goal is worth the open cells this close to it (0: every goal worth 1, nearest by travel time)
+    lookahead_team_need: bool = False  # a cell needs what the least decided map within R_c needs (true), or what the AUV's own map needs (false)
 
     def check(self, prefix: str) -> None:
         _positive(prefix, separation_radius=self.separation_radius, lane_overlap=self.lane_overlap, coverage_arrive=self.coverage_arrive)
@@ -368,6 +373,12 @@ class Planners:
             raise ConfigError(f"{prefix}.lane_quality", f"must be in (0, 1], got {self.lane_quality}")
         if self.greedy_horizon < 1 or self.greedy_candidates < 2:
             raise ConfigError(f"{prefix}.greedy_horizon", "greedy_horizon must be >= 1 and greedy_candidates >= 2")
+        if self.lookahead_horizon < 2:
+            raise ConfigError(f"{prefix}.lookahead_horizon", f"must be >= 2 (two decisions), got {self.lookahead_horizon}")
+        if self.lookahead_candidates < 2:
+            raise ConfigError(f"{prefix}.lookahead_candidates", f"must be >= 2, got {self.lookahead_candidates}")
+        if self.lookahead_min_value < 0 or self.lookahead_cluster_radius < 0:
+            raise ConfigError(f"{prefix}.lookahead_min_value" if self.lookahead_min_value < 0 else f"{prefix}.lookahead_cluster_radius", "must be >= 0")
 
 
 @dataclass(frozen=True)

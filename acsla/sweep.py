@@ -231,13 +231,13 @@ def _json(data: Any) -> Any:
 
 def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
     from acsla.cli import _check_policy
-    from acsla.policies import BASELINES
+    from acsla.policies import PLANNERS
     from acsla.searchers import is_checkpoint
 
     policies = []
     for name in spec.evaluate.policies:
         try:
-            _check_policy(name, BASELINES)
+            _check_policy(name, PLANNERS)
         except ConfigError as err:
             raise ConfigError("evaluate.policies", err.rule) from None
         policies.append(str(Path(name).resolve()) if is_checkpoint(name) else name)  # workers may run elsewhere

@@ -107,10 +107,10 @@ class TeacherSettings:
     dagger: bool = False  # during RL the teacher also labels every state the team visits (DAgger)
 
     def check(self, prefix: str) -> None:
-        from acsla.policies import BASELINES
+        from acsla.policies import PLANNERS
 
-        if self.policy and self.policy not in BASELINES:
-            raise ConfigError(f"{prefix}.policy", f"must be empty or one of {', '.join(BASELINES)}, got {self.policy!r}")
+        if self.policy and self.policy not in PLANNERS:
+            raise ConfigError(f"{prefix}.policy", f"must be empty or one of {', '.join(PLANNERS)}, got {self.policy!r}")
         for name in ("steps", "pretrain_updates", "batch"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{prefix}.{name}", f"must be >= 0, got {getattr(self, name)}")

@@ -1,4 +1,4 @@
-"""Searchers with one interface (see base.Policy): random, lawnmower, coverage, greedy, waypoints."""
+"""Searchers with one interface (see base.Policy): random, lawnmower, coverage, greedy, lookahead, waypoints."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,11 +7,13 @@ from acsla.policies.base import Policy
 from acsla.policies.coverage import CoverageControl
 from acsla.policies.greedy import GreedyInformation
 from acsla.policies.lawnmower import Lawnmower
+from acsla.policies.lookahead import LookaheadPlanner
 from acsla.policies.random_search import RandomSearch
 from acsla.policies.waypoints import Waypoints
 
-BASELINES = ("random", "lawnmower", "coverage", "greedy")
-POLICIES = (*BASELINES, "waypoints")  # waypoints: the scenario's mission routes, for videos
+BASELINES = ("random", "lawnmower", "coverage", "greedy")  # Table 1's: what acsla demo and bench run by default
+PLANNERS = (*BASELINES, "lookahead")  # every searcher evaluate, sweep and teacher.policy accept (lookahead: docs/planners.md)
+POLICIES = (*PLANNERS, "waypoints")  # waypoints: the scenario's mission routes, for videos
 
 
 def make_policy(name: str, rng: np.random.Generator) -> Policy:
@@ -25,9 +27,11 @@ def make_policy(name: str, rng: np.random.Generator) -> Policy:
         return CoverageControl()
     if name == "greedy":
         return GreedyInformation()
+    if name == "lookahead":
+        return LookaheadPlanner()
     if name == "waypoints":
         return Waypoints()
     raise ValueError(f"unknown policy {name!r} (known: {', '.join(POLICIES)}; a checkpoint .pt file loads through acsla.searchers)")
 
 
-__all__ = ["BASELINES", "POLICIES", "Policy", "make_policy"]
+__all__ = ["BASELINES", "PLANNERS", "POLICIES", "Policy", "make_policy"]
