@@ -12,8 +12,9 @@ What it changes against greedy (acsla/policies/greedy.py), each where greedy is 
   it in the turn order, rather than removing the cells outright.
 - Frontier by value per time: when no sequence is worth `lookahead_min_value`, an AUV heads for
   the open cell with the most open, unclaimed cells within `lookahead_cluster_radius` per second
-  of travel, the travel timed with the turn-rate limit (travel.py), and claims that cluster so
-  the next AUV picks another.
+  of travel, the travel timed with the turn-rate limit (travel.py); the best (AUV, goal) pair is
+  assigned first, each goal claims its cluster so the next AUV picks another, and an AUV keeps
+  its goal while it stays open (greedy's goals swap between AUVs from one step to the next).
 - Optionally (`lookahead_team_need`), a cell's need is the largest over the AUVs within R_c,
   whose maps the look reaches this step, so an AUV also looks for its neighbours' maps.
 """
