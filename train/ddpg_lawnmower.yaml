@@ -1,0 +1,54 @@
+# ACSLA-DDPG learning from the lawnmower with re-acquisition (beyond the paper; docs/learning.md).
+# On the fast physics the lawnmower is about 0.77x greedy's search time in both fusion modes
+# (docs/table1.md). train/ddpg_teacher.yaml's recipe (demonstrations with the planner's unsnapped
+# turns, pretraining that clones them and fits the critic, RL that keeps the cloning term on
+# demonstrations and on DAgger labels of every state visited) with the lawnmower as the teacher,
+# under exact-once sharing as ddpg_teacher.
+#   acsla train ddpg --config train/ddpg_lawnmower.yaml
+seed: 0
+env:
+  scenario: paper
+  overrides: {"episode.k_max": 300, "fusion.mode": exact_once, "reward.credit": own, "reward.beta_eta": 1.0}
+  num_envs: 4
+  processes: 2
+sasf:
+  learner: 0
+  sync_every: 250
+  others_noise: 0.0
+  train_on: team
+net:
+  map_channels: [8, 16, 16]
+  coop_channels: [8]
+  hidden: 128
+  ego_channels: [16, 32, 32]
+ddpg:
+  gamma: 0.97
+  actor_lr: 1.0e-4
+  critic_lr: 5.0e-4
+  buffer: 40000
+  batch: 64
+  tau: 0.005
+  noise_start: 0.15
+  noise_end: 0.05
+  noise_steps: 2000
+  warmup: 1000
+  updates_per_step: 1
+  n_step: 5
+  saturation_penalty: 0.01
+teacher:
+  policy: lawnmower
+  steps: 1500
+  pretrain_updates: 2000
+  batch: 16
+  weight: 2.5
+  lr: 1.0e-3
+  dagger: true
+run:
+  total_steps: 3000
+  log_every: 50
+  eval_every: 500
+  eval_episodes: 4
+  eval_baselines: [lawnmower, greedy]
+  checkpoint_every: 1000
+  out: runs/ddpg_lawnmower
+  logger: csv
