@@ -1,5 +1,7 @@
 """The learning layer: SASF acting, tiny DQN runs, checkpoints and resume, trained policies in use."""
 import copy
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,42 +9,34 @@ import torch
 from tensordict import TensorDict
 
 from acsla.cli import main
-from acsla.config import build
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from acsla.learning.common import load_policy
 from acsla.learning.config import DQNConfig
 from acsla.learning.networks import DuelingQNet, InputShapes, NetConfig
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors
+from tiny_training import NET, build_config, train
 
 TINY = {
     "seed": 3,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
+    "net": NET,
     "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
 
 
-def config(tmp_path, **changes) -> DQNConfig:
-    data = copy.deepcopy(TINY)
-    data["run"]["out"] = str(tmp_path)
-    for path, value in changes.items():
-        node = data
-        *parents, last = path.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    return build(DQNConfig, data)
+def config(out, **changes) -> DQNConfig:
+    return build_config("dqn", TINY, out, **changes)
 
 
-def train(cfg, resume=False):
-    import runpy
-
-    from acsla import paths
-
-    return runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, resume=resume, progress=False)
+@pytest.fixture(scope="module")
+def twenty_steps(tmp_path_factory) -> Path:
+    """One tiny run of 20 steps (its checkpoint at 20), for the tests that read it or resume a copy."""
+    out = tmp_path_factory.mktemp("twenty")
+    train(config(out, **{"run.total_steps": 20}))
+    return out
 
 
 def test_frozen_copy_changes_only_at_sync_points():
@@ -95,12 +89,15 @@ TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_upd
 
 
 @pytest.mark.parametrize("extra, split_extra", [({}, {}), ({"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4], **TEACHER}, {"env.processes": 2})])
-def test_resume_continues_identically(tmp_path, extra, split_extra):
+def test_resume_continues_identically(tmp_path, request, extra, split_extra):
     """A run killed after a checkpoint and resumed ends as the uninterrupted one, to the bit; with
     the teacher, the split run's halves step their scenarios (and the teacher's planners) on 2
     worker processes and still match the whole run in one process."""
     whole = train(config(tmp_path / "whole", **{"run.total_steps": 40, **extra}))
-    train(config(tmp_path / "split", **{"run.total_steps": 20, **extra, **split_extra}))  # "killed" after its checkpoint at 20
+    if extra or split_extra:
+        train(config(tmp_path / "split", **{"run.total_steps": 20, **extra, **split_extra}))  # "killed" after its checkpoint at 20
+    else:  # that first half is the module's 20-step run
+        shutil.copytree(request.getfixturevalue("twenty_steps"), tmp_path / "split")
     split = train(config(tmp_path / "split", **{"run.total_steps": 40, **extra, **split_extra}), resume=True)
     a, b = load_checkpoint(whole), load_checkpoint(split)
     assert a["step"] == b["step"] == 40
@@ -263,8 +260,8 @@ def test_bad_checkpoints_give_one_line(tmp_path):
     assert main(["train", "dqn", f"run.out={tmp_path / 'nothing'}", "--resume", "--no-progress"]) == 2
 
 
-def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path):
-    checkpoint = train(config(tmp_path / "run", **{"run.total_steps": 20}))
+def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path, twenty_steps):
+    checkpoint = twenty_steps / "checkpoint.pt"
     policy = load_policy(checkpoint)
     assert policy.turns.shape == (7,)
     out = tmp_path / "ev"
@@ -286,7 +283,7 @@ def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path):
 DDPG_TINY = {
     "seed": 4,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
+    "net": NET,
     "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
@@ -294,16 +291,7 @@ DDPG_TINY = {
 
 
 def ddpg_run(out, total, resume=False, **sections):
-    import runpy
-
-    from acsla import paths
-    from acsla.learning.config import DDPGConfig
-
-    data = copy.deepcopy(DDPG_TINY)
-    data["run"].update(out=str(out), total_steps=total)
-    for name, values in sections.items():
-        data.setdefault(name, {}).update(values)
-    return runpy.run_path(str(paths.ROOT / "train" / "ddpg.py"))["main"](build(DDPGConfig, data), resume=resume, progress=False)
+    return train(build_config("ddpg", DDPG_TINY, out, **{"run.total_steps": total, **sections}), resume)
 
 
 DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 4, "dagger": True, "weight_end": 0.25, "weight_steps": 30}
@@ -460,12 +448,11 @@ def test_short_seeded_training_beats_random_search(tmp_path):
     assert learned["accuracy"] >= random["accuracy"] - 1 / 24 - 1e-9, figures
 
 
-def test_best_policy_keeps_the_fastest_accurate_evaluation(tmp_path):
+def test_best_policy_keeps_the_fastest_accurate_evaluation(tmp_path, twenty_steps):
     from acsla.learning.common import BestPolicy
     from acsla.learning.config import RunSettings
 
-    cfg = config(tmp_path, **{"run.total_steps": 20})
-    state = load_checkpoint(train(cfg))  # a real policy to keep
+    state = load_checkpoint(twenty_steps / "checkpoint.pt")  # a real policy to keep
     policy = {k: state[k] for k in ("algorithm", "config", "updates", "qnet", "turns", "map_shape", "coop_shape", "ego_shape")}
     best = BestPolicy(RunSettings(out=str(tmp_path / "b"), best_min_accuracy=0.99))
     offers = [(200.0, 1.0, True), (150.0, 0.9, False), (180.0, 1.0, True), (190.0, 1.0, False), (180.0, 1.0, False)]
@@ -536,7 +523,7 @@ def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(t
     assert out.stat().st_size > 10_000
 
 
-def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path):
-    train(config(tmp_path, **{"run.total_steps": 20}))
+def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path, twenty_steps):
+    shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
     with pytest.raises(CheckpointError, match=r"^checkpoint: holds no demonstrations, but the config sets teacher.policy"):
         train(config(tmp_path, **{"run.total_steps": 40, **TEACHER}), resume=True)
