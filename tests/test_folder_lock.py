@@ -65,28 +65,30 @@ def _rows(path):
     return [(r["policy"], r["targets"], r["num_auvs"], r["seed"]) for r in csv.DictReader(lines)]
 
 
-def test_second_process_exits_2_and_a_killed_holder_leaves_the_folder_resumable(tmp_path):
+def test_second_process_exits_2_and_a_killed_holder_leaves_the_folder_resumable(tmp_path, capsys):
+    """The holder is a process of its own (it is killed); the second run and the resume are this
+    one, through the CLI's main (its return value is the exit code)."""
     out = tmp_path / "ev"
-    cmd = [sys.executable, "-m", "acsla.cli", "evaluate", "--policy", "random", "--targets", "2", "--workers", "1", "--set", "episode.k_max=40", "--out", str(out), "--no-progress"]
+    args = ["evaluate", "--policy", "random", "--targets", "2", "--workers", "1", "--set", "episode.k_max=40", "--out", str(out), "--no-progress"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    holder = subprocess.Popen([*cmd, "--episodes", "200"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    holder = subprocess.Popen([sys.executable, "-m", "acsla.cli", *args, "--episodes", "200"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not ((out / "episodes.csv").exists() and len(_rows(out / "episodes.csv")) >= 1):
             assert holder.poll() is None
             time.sleep(0.2)
-        second = subprocess.run([*cmd, "--episodes", "200"], capture_output=True, text=True, env=env, timeout=120)
-        assert second.returncode == 2
-        assert second.stderr.count("\n") == 1 and f"is in use by another run (pid {holder.pid} on {socket.gethostname()}, started " in second.stderr
+        capsys.readouterr()
+        assert main([*args, "--episodes", "200"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"is in use by another run (pid {holder.pid} on {socket.gethostname()}, started " in err
     finally:
         os.killpg(holder.pid, signal.SIGKILL)  # the holder and its worker: no chance to clean up
         holder.wait(timeout=30)
     kept = _rows(out / "episodes.csv")
     assert kept and len(set(kept)) == len(kept)
     total = len(kept) + 2
-    resumed = subprocess.run([*cmd, "--episodes", str(total)], capture_output=True, text=True, env=env, timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"for 2 episodes (1 workers), {len(kept)} more were already in {out}" in resumed.stdout
+    assert main([*args, "--episodes", str(total)]) == 0
+    assert f"for 2 episodes (1 workers), {len(kept)} more were already in {out}" in capsys.readouterr().out
     rows = _rows(out / "episodes.csv")
     assert len(rows) == len(set(rows)) == total and rows[: len(kept)] == kept
     # the killed run's staged curves and the resumed run's are merged into the one file

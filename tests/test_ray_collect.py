@@ -1,20 +1,18 @@
 """Training with the scenarios on Ray workers (collector.backend ray, issue #6 item 2): the same
 run as a local one, bit for bit, and one-line errors for bad settings."""
-import copy
-import runpy
-
 import pytest
 import torch
+from tiny_training import NET, build_config, killed_at, train
 
 from acsla import paths
-from acsla.config import ConfigError, build
+from acsla.config import ConfigError
 from acsla.learning.checkpoint import load_checkpoint
-from acsla.learning.config import DDPGConfig, DQNConfig
+from acsla.learning.config import DQNConfig
 
 TINY = {
     "seed": 5,
     "env": {"num_envs": 3, "overrides": {"episode.k_max": 12}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
+    "net": NET,
     "run": {"log_every": 5, "eval_every": 100000, "checkpoint_every": 8, "eval_episodes": 1, "total_steps": 16},
     "sasf": {"sync_every": 6},
 }
@@ -22,14 +20,9 @@ LEARNER = {"dqn": {"warmup": 12, "batch": 8, "epsilon_steps": 10}, "ddpg": {"war
 TEACHER = {"policy": "greedy", "steps": 4, "pretrain_updates": 2, "batch": 4, "dagger": True}
 
 
-def run(algorithm, out, resume=False, **sections):
-    data = copy.deepcopy(TINY)
-    data[algorithm] = LEARNER[algorithm]
-    data["run"]["out"] = str(out)
-    for name, values in sections.items():
-        data.setdefault(name, {}).update(values)
-    cfg = build({"dqn": DQNConfig, "ddpg": DDPGConfig}[algorithm], data)
-    return load_checkpoint(runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False))
+def run(algorithm, out, resume=False, keep=False, **sections):
+    cfg = build_config(algorithm, {**TINY, algorithm: LEARNER[algorithm]}, out, **sections)
+    return load_checkpoint(train(cfg, resume, keep))
 
 
 @pytest.mark.parametrize("algorithm", ["dqn", "ddpg"])
@@ -37,10 +30,10 @@ def test_ray_collection_trains_exactly_as_the_local_env(tmp_path, ray_session, a
     """Two Ray workers over three scenarios, the teacher labelling on them (DAgger), and a resume
     across backends: the networks end bit for bit where a local run's do."""
     local = run(algorithm, tmp_path / "local", teacher=TEACHER)
-    states = [run(algorithm, tmp_path / "ray", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2})]
+    states = [run(algorithm, tmp_path / "ray", keep=True, teacher=TEACHER, collector={"backend": "ray", "num_workers": 2})]
     if algorithm == "dqn":  # resumed across backends (the resume itself is the algorithms' shared code)
-        run(algorithm, tmp_path / "mixed", teacher=TEACHER, collector={"backend": "ray", "num_workers": 2}, run={"total_steps": 8})
-        states.append(run(algorithm, tmp_path / "mixed", resume=True, teacher=TEACHER))  # on the local env
+        mixed = killed_at(tmp_path / "ray", 8, tmp_path / "mixed")  # the Ray run as a kill after its checkpoint at 8 leaves it
+        states.append(run(algorithm, mixed, resume=True, teacher=TEACHER))  # on the local env
     net = "qnet" if algorithm == "dqn" else "actor"
     for state in states:
         assert state["step"] == 16 and state["updates"] == local["updates"] > 0

@@ -15,7 +15,7 @@ from acsla.learning.config import DQNConfig
 from acsla.learning.networks import DuelingQNet, InputShapes, NetConfig
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors
-from tiny_training import NET, build_config, train
+from tiny_training import NET, build_config, killed_at, train
 
 TINY = {
     "seed": 3,
@@ -290,8 +290,8 @@ DDPG_TINY = {
 }
 
 
-def ddpg_run(out, total, resume=False, **sections):
-    return train(build_config("ddpg", DDPG_TINY, out, **{"run.total_steps": total, **sections}), resume)
+def ddpg_run(out, total, resume=False, keep=False, **sections):
+    return train(build_config("ddpg", DDPG_TINY, out, **{"run.total_steps": total, **sections}), resume, keep)
 
 
 DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 4, "dagger": True, "weight_end": 0.25, "weight_steps": 30}
@@ -299,13 +299,16 @@ DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 
 
 @pytest.mark.parametrize("teacher", [{}, DDPG_TEACHER])
 def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
-    whole = ddpg_run(tmp_path / "whole", 40, teacher=teacher)
+    whole = ddpg_run(tmp_path / "whole", 40, keep=True, teacher=teacher)
     state = load_checkpoint(whole, algorithm="ddpg")
     assert state["step"] == 40 and state["syncs"] == 40 // 15
     critic = np.loadtxt(tmp_path / "whole" / "ddpg" / "scalars" / "loss_value.csv", delimiter=",")[:, 1]
     assert np.isfinite(critic).all()
     env = {"num_envs": 2, "overrides": {"episode.k_max": 20}, "processes": 2 if teacher else 1}  # the teacher's split run on 2 worker processes
-    ddpg_run(tmp_path / "split", 20, teacher=teacher, env=env)
+    if teacher:
+        ddpg_run(tmp_path / "split", 20, teacher=teacher, env=env)
+    else:  # the whole run as a kill after its checkpoint at 20 leaves it
+        killed_at(tmp_path / "whole", 20, tmp_path / "split")
     split = ddpg_run(tmp_path / "split", 40, resume=True, teacher=teacher, env=env)
     b = load_checkpoint(split)
     for key in state["actor"]:
@@ -317,14 +320,14 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
 
 
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
-    """The README's main job end to end, shrunk: 60-step episodes (the demo's other scenario
+    """The README's main job end to end, shrunk: 20-step episodes (the demo's other scenario
     changes kept), 30 training steps and a replay of 500 (the demo's 40,000 make a 1.3 GB checkpoint)."""
     import json
 
     from acsla import paths
     from acsla.config import read_yaml
 
-    scenario = {**read_yaml(paths.ROOT / "train" / "demo.yaml", what="config")["env"]["overrides"], "episode.k_max": 60}
+    scenario = {**read_yaml(paths.ROOT / "train" / "demo.yaml", what="config")["env"]["overrides"], "episode.k_max": 20}
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--episodes", "1", "--video-steps", "2", "--workers", "1", "--no-progress", f"env.overrides={json.dumps(scenario)}",
                  "run.total_steps=30", "dqn.warmup=64", "dqn.buffer=500", "run.eval_every=1000", "run.checkpoint_every=30", "teacher.steps=4", "teacher.pretrain_updates=4", "run.eval_episodes=1"])

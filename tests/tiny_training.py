@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import copy
 import runpy
+import shutil
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 from acsla import paths
+from acsla.learning import checkpoint as checkpoints
 from acsla.config import build
 from acsla.learning.config import DDPGConfig, DQNConfig
 
@@ -39,7 +42,27 @@ def build_config(algorithm: str, base: dict[str, Any], out: Path | str | None = 
     return build(CONFIGS[algorithm], settings(base, out, changes))
 
 
-def train(cfg: DQNConfig | DDPGConfig, resume: bool = False) -> Path:
-    """Run train/<algorithm>.py's main in this process (as `acsla train` does); its checkpoint."""
+def train(cfg: DQNConfig | DDPGConfig, resume: bool = False, keep: bool = False) -> Path:
+    """Run train/<algorithm>.py's main in this process (as `acsla train` does); its checkpoint.
+    With `keep`, every checkpoint the run saves is also kept as checkpoint-<step>.pt beside it:
+    what a run killed right after that save leaves (see killed_at)."""
     algorithm = "dqn" if isinstance(cfg, DQNConfig) else "ddpg"
-    return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
+    if not keep:
+        return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
+    real = checkpoints.save_checkpoint
+
+    def save_and_keep(path: str | Path, payload: dict[str, Any]) -> None:
+        real(path, payload)
+        if Path(path).name == "checkpoint.pt":  # not best.pt
+            shutil.copyfile(path, Path(path).with_name(f"checkpoint-{payload['step']}.pt"))
+
+    with mock.patch.object(checkpoints, "save_checkpoint", save_and_keep):  # train/<algorithm>.py imports it as it runs
+        return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
+
+
+def killed_at(run: Path, step: int, out: Path) -> Path:
+    """`out` as a run killed right after its checkpoint at `step` leaves it (its checkpoint, the
+    one `run` kept, train(keep=True)), to resume from; nothing else in `run` is copied."""
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run / f"checkpoint-{step}.pt", out / "checkpoint.pt")
+    return out
