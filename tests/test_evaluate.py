@@ -132,7 +132,7 @@ def test_killing_an_evaluation_stops_its_worker_processes(tmp_path):
         if len(children) >= 2 and (tmp_path / "curves").exists():
             break
         time.sleep(0.2)
-    time.sleep(5.0)  # the workers are into their first episodes (random search: about 500 steps each)
+    time.sleep(2.0)  # the workers are into their first episodes (random search: about 500 steps each, ~10 s)
     assert proc.poll() is None and len(children) >= 2, children
     proc.terminate()
     assert proc.wait(timeout=30) != 0
