@@ -1,10 +1,10 @@
 """A diverging run stops with one line and keeps its last good checkpoint (issue #8's bad input)."""
-import copy
 import json
 import re
 
 import pytest
 import torch
+from tiny_training import NET, REPLAY, settings
 
 from acsla.cli import main
 from acsla.learning.checkpoint import load_checkpoint
@@ -14,17 +14,15 @@ from acsla.learning.guard import TrainingDiverged, check_update
 TINY = {
     "seed": 3,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
+    "net": NET,
     "run": {"log_every": 5, "eval_every": 100000, "checkpoint_every": 6, "eval_episodes": 1, "total_steps": 20},
     "sasf": {"sync_every": 15},
 }
-LEARNER = {"dqn": {"warmup": 24, "batch": 8, "epsilon_steps": 50}, "ddpg": {"warmup": 24, "batch": 8, "noise_steps": 50}}
+LEARNER = {"dqn": {"warmup": 24, "batch": 8, "epsilon_steps": 50, "buffer": REPLAY}, "ddpg": {"warmup": 24, "batch": 8, "noise_steps": 50, "buffer": REPLAY}}
 
 
 def run_cli(algorithm, out, capsys, **run):
-    config = copy.deepcopy(TINY)
-    config[algorithm] = LEARNER[algorithm]
-    config["run"].update(run, out=str(out))
+    config = settings({**TINY, algorithm: LEARNER[algorithm]}, out, {"run": run})
     code = main(["train", algorithm, "--no-progress", *(f"{section}={json.dumps(values)}" for section, values in config.items())])
     return code, capsys.readouterr().err
 

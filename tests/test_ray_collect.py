@@ -2,7 +2,7 @@
 run as a local one, bit for bit, and one-line errors for bad settings."""
 import pytest
 import torch
-from tiny_training import NET, build_config, killed_at, train
+from tiny_training import NET, REPLAY, build_config, killed_at, train
 
 from acsla import paths
 from acsla.config import ConfigError
@@ -16,7 +16,7 @@ TINY = {
     "run": {"log_every": 5, "eval_every": 100000, "checkpoint_every": 8, "eval_episodes": 1, "total_steps": 16},
     "sasf": {"sync_every": 6},
 }
-LEARNER = {"dqn": {"warmup": 12, "batch": 8, "epsilon_steps": 10}, "ddpg": {"warmup": 12, "batch": 8, "noise_steps": 10}}
+LEARNER = {"dqn": {"warmup": 12, "batch": 8, "epsilon_steps": 10, "buffer": REPLAY}, "ddpg": {"warmup": 12, "batch": 8, "noise_steps": 10, "buffer": REPLAY}}
 TEACHER = {"policy": "greedy", "steps": 4, "pretrain_updates": 2, "batch": 4, "dagger": True}
 
 

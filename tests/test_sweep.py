@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from tiny_training import REPLAY, train
 
 from acsla import cluster, sweep
 from acsla.cli import main
@@ -100,18 +101,15 @@ TRAIN_GRID = {
     "overrides": {"episode.k_max": 10},
     "axes": {"train.seed": [0, 1]},
     "train": {"config": "small.yaml", "settings": {
-        "net.map_channels": [4], "net.coop_channels": [4], "net.hidden": 16, "net.ego_channels": [4], "dqn.warmup": 16, "dqn.batch": 16,
+        "net.map_channels": [4], "net.coop_channels": [4], "net.hidden": 16, "net.ego_channels": [4], "dqn.warmup": 16, "dqn.batch": 16, "dqn.buffer": REPLAY,
         "run.total_steps": 12, "run.checkpoint_every": 6, "run.log_every": 6}},
     "evaluate": {"episodes": 1},
 }
 
 
 def test_train_cells_train_evaluate_and_resume_from_their_checkpoints(tmp_path):
-    import runpy
-
     import torch
 
-    from acsla import paths
     from acsla.config import build
     from acsla.learning.checkpoint import load_checkpoint
     from acsla.learning.config import DQNConfig
@@ -121,7 +119,7 @@ def test_train_cells_train_evaluate_and_resume_from_their_checkpoints(tmp_path):
     half = out / "train.seed=1"  # this cell was stopped after its first checkpoint (6 of 12 steps)
     data = json.loads(json.dumps(grid.cells[1].job.train["config"]))
     data["run"].update(out=str(half), total_steps=6)
-    runpy.run_path(str(paths.TRAIN / "dqn.py"))["main"](build(DQNConfig, data), progress=False)
+    train(build(DQNConfig, data))
     ran = {}
     rows = sweep.run(grid, out, on_cell=lambda cell, result: ran.update({cell.name: result}), say=lambda text: None)
     assert {name: r["trained"] for name, r in ran.items()} == {"train.seed=0": 12, "train.seed=1": 6}

@@ -15,13 +15,13 @@ from acsla.learning.config import DQNConfig
 from acsla.learning.networks import DuelingQNet, InputShapes, NetConfig
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors
-from tiny_training import NET, build_config, killed_at, train
+from tiny_training import NET, REPLAY, build_config, killed_at, train
 
 TINY = {
     "seed": 3,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
     "net": NET,
-    "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50},
+    "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50, "buffer": REPLAY},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
@@ -202,7 +202,7 @@ def test_pretraining_on_demonstrations_makes_the_teachers_action_the_greedy_one(
 
     cfg = load_config(DQNConfig, paths.ROOT / "train" / "small.yaml", {
         "run.out": str(tmp_path), "run.total_steps": 1, "teacher.policy": "greedy", "teacher.steps": 60, "teacher.pretrain_updates": 300, "dqn.epsilon_start": 0.1,
-        "run.eval_baselines": []})
+        "run.eval_baselines": [], "dqn.buffer": REPLAY})
     train(cfg)
 
     def scalar(name):
@@ -284,7 +284,7 @@ DDPG_TINY = {
     "seed": 4,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
     "net": NET,
-    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2},
+    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2, "buffer": REPLAY},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
@@ -356,7 +356,7 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     from acsla import paths
 
     code = main(["train", "dqn", "--config", str(paths.ROOT / "train" / "dqn.yaml"), f"run.out={tmp_path}", "run.total_steps=2",
-                 "--no-progress", "dqn.warmup=40", "env.num_envs=1", "net.hidden=16", "net.map_channels=[4]", "net.coop_channels=[4]"])
+                 "--no-progress", "dqn.warmup=40", "env.num_envs=1", "net.hidden=16", "net.map_channels=[4]", "net.coop_channels=[4]", f"dqn.buffer={REPLAY}"])
     assert code == 0 and (tmp_path / "checkpoint.pt").exists()
     assert main(["train", "dqn", "notanassignment", "--no-progress"]) == 2
     with pytest.raises(SystemExit):  # argparse's own usage error
@@ -418,9 +418,10 @@ def small_search(policy, scenario, steps: int) -> dict[str, float]:
 
 
 # Short training that must search better than random (train/small.yaml): 50 steps x 2 scenarios of
-# the greedy planner's demonstrations, 300 pretraining updates, then 100 RL steps.
+# the greedy planner's demonstrations, 300 pretraining updates, then 100 RL steps (a replay of 500:
+# the 400 transitions train the networks small.yaml's 5,000 trained, to the bit, in a smaller checkpoint).
 BEATS_RANDOM = {"run.total_steps": 100, "run.checkpoint_every": 100, "run.eval_baselines": [], "dqn.epsilon_start": 0.1, "dqn.epsilon_end": 0.05, "dqn.epsilon_steps": 50,
-                "teacher.policy": "greedy", "teacher.steps": 50, "teacher.pretrain_updates": 300, "teacher.loss": "cross_entropy", "teacher.batch": 16}
+                "teacher.policy": "greedy", "teacher.steps": 50, "teacher.pretrain_updates": 300, "teacher.loss": "cross_entropy", "teacher.batch": 16, "dqn.buffer": REPLAY}
 
 
 def test_short_seeded_training_beats_random_search(tmp_path):

@@ -16,6 +16,10 @@ from acsla.config import build
 from acsla.learning.config import DDPGConfig, DQNConfig
 
 NET = {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32}  # every tiny run's networks
+# Replay capacity: more than any tiny run fills (so the runs are the ones a larger buffer gives,
+# sampling draws from the filled part only), but small to save: the default 10,000 made every
+# checkpoint 325 MB, most of the tiny runs' time.
+REPLAY = 500
 CONFIGS = {"dqn": DQNConfig, "ddpg": DDPGConfig}
 
 
