@@ -1,13 +1,6 @@
-import multiprocessing
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-# Process pools fork, as they do under the CLI: `acsla evaluate` never imports torchrl, so its pool
-# forks on Linux. Left unset, the suite's first `import torchrl` (in collection) would set spawn for
-# the whole session, and every evaluation's workers would import torch again (~3 s each, the
-# evaluation tests' main cost). torchrl keeps a start method set before it is imported.
-if "fork" in multiprocessing.get_all_start_methods():
-    multiprocessing.set_start_method("fork")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
