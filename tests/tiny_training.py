@@ -3,6 +3,7 @@ one network size, one way to write a config's changes and one runner, so that th
 only in the settings their assertions need."""
 from __future__ import annotations
 
+import contextlib
 import copy
 import runpy
 import shutil
@@ -11,8 +12,8 @@ from typing import Any
 from unittest import mock
 
 from acsla import paths
-from acsla.learning import checkpoint as checkpoints
 from acsla.config import build
+from acsla.learning import checkpoint as checkpoints
 from acsla.learning.config import DDPGConfig, DQNConfig
 
 NET = {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32}  # every tiny run's networks
@@ -51,8 +52,6 @@ def train(cfg: DQNConfig | DDPGConfig, resume: bool = False, keep: bool = False)
     With `keep`, every checkpoint the run saves is also kept as checkpoint-<step>.pt beside it:
     what a run killed right after that save leaves (see killed_at)."""
     algorithm = "dqn" if isinstance(cfg, DQNConfig) else "ddpg"
-    if not keep:
-        return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
     real = checkpoints.save_checkpoint
 
     def save_and_keep(path: str | Path, payload: dict[str, Any]) -> None:
@@ -60,7 +59,8 @@ def train(cfg: DQNConfig | DDPGConfig, resume: bool = False, keep: bool = False)
         if Path(path).name == "checkpoint.pt":  # not best.pt
             shutil.copyfile(path, Path(path).with_name(f"checkpoint-{payload['step']}.pt"))
 
-    with mock.patch.object(checkpoints, "save_checkpoint", save_and_keep):  # train/<algorithm>.py imports it as it runs
+    # train/<algorithm>.py imports save_checkpoint as it runs, so it picks up the patched one
+    with mock.patch.object(checkpoints, "save_checkpoint", save_and_keep) if keep else contextlib.nullcontext():
         return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
 
 
