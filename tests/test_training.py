@@ -320,14 +320,14 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
 
 
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
-    """The README's main job end to end, shrunk: 20-step episodes (the demo's other scenario
+    """The README's main job end to end, shrunk: 60-step episodes (the demo's other scenario
     changes kept), 30 training steps and a replay of 500 (the demo's 40,000 make a 1.3 GB checkpoint)."""
     import json
 
     from acsla import paths
     from acsla.config import read_yaml
 
-    scenario = {**read_yaml(paths.ROOT / "train" / "demo.yaml", what="config")["env"]["overrides"], "episode.k_max": 20}
+    scenario = {**read_yaml(paths.ROOT / "train" / "demo.yaml", what="config")["env"]["overrides"], "episode.k_max": 60}
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--episodes", "1", "--video-steps", "2", "--workers", "1", "--no-progress", f"env.overrides={json.dumps(scenario)}",
                  "run.total_steps=30", "dqn.warmup=64", "dqn.buffer=500", "run.eval_every=1000", "run.checkpoint_every=30", "teacher.steps=4", "teacher.pretrain_updates=4", "run.eval_episodes=1"])
