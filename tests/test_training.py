@@ -1,5 +1,7 @@
 """The learning layer: SASF acting, tiny DQN runs, checkpoints and resume, trained policies in use."""
 import copy
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,42 +9,34 @@ import torch
 from tensordict import TensorDict
 
 from acsla.cli import main
-from acsla.config import build
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from acsla.learning.common import load_policy
 from acsla.learning.config import DQNConfig
 from acsla.learning.networks import DuelingQNet, InputShapes, NetConfig
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.sasf import SASFActors
+from tiny_training import NET, REPLAY, build_config, killed_at, train
 
 TINY = {
     "seed": 3,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
-    "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50},
+    "net": NET,
+    "dqn": {"warmup": 20, "batch": 16, "lr": 3e-3, "target_update": 10000, "epsilon_steps": 50, "buffer": REPLAY},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
 
 
-def config(tmp_path, **changes) -> DQNConfig:
-    data = copy.deepcopy(TINY)
-    data["run"]["out"] = str(tmp_path)
-    for path, value in changes.items():
-        node = data
-        *parents, last = path.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    return build(DQNConfig, data)
+def config(out, **changes) -> DQNConfig:
+    return build_config("dqn", TINY, out, **changes)
 
 
-def train(cfg, resume=False):
-    import runpy
-
-    from acsla import paths
-
-    return runpy.run_path(str(paths.ROOT / "train" / "dqn.py"))["main"](cfg, resume=resume, progress=False)
+@pytest.fixture(scope="module")
+def twenty_steps(tmp_path_factory) -> Path:
+    """One tiny run of 20 steps (its checkpoint at 20), for the tests that read it or resume a copy."""
+    out = tmp_path_factory.mktemp("twenty")
+    train(config(out, **{"run.total_steps": 20}))
+    return out
 
 
 def test_frozen_copy_changes_only_at_sync_points():
@@ -95,12 +89,15 @@ TEACHER = {"teacher.policy": "greedy", "teacher.steps": 6, "teacher.pretrain_upd
 
 
 @pytest.mark.parametrize("extra, split_extra", [({}, {}), ({"dqn.n_step": 3, "sasf.train_on": "team", "net.ego_channels": [4], **TEACHER}, {"env.processes": 2})])
-def test_resume_continues_identically(tmp_path, extra, split_extra):
+def test_resume_continues_identically(tmp_path, request, extra, split_extra):
     """A run killed after a checkpoint and resumed ends as the uninterrupted one, to the bit; with
     the teacher, the split run's halves step their scenarios (and the teacher's planners) on 2
     worker processes and still match the whole run in one process."""
     whole = train(config(tmp_path / "whole", **{"run.total_steps": 40, **extra}))
-    train(config(tmp_path / "split", **{"run.total_steps": 20, **extra, **split_extra}))  # "killed" after its checkpoint at 20
+    if extra or split_extra:
+        train(config(tmp_path / "split", **{"run.total_steps": 20, **extra, **split_extra}))  # "killed" after its checkpoint at 20
+    else:  # that first half is the module's 20-step run
+        shutil.copytree(request.getfixturevalue("twenty_steps"), tmp_path / "split")
     split = train(config(tmp_path / "split", **{"run.total_steps": 40, **extra, **split_extra}), resume=True)
     a, b = load_checkpoint(whole), load_checkpoint(split)
     assert a["step"] == b["step"] == 40
@@ -205,7 +202,7 @@ def test_pretraining_on_demonstrations_makes_the_teachers_action_the_greedy_one(
 
     cfg = load_config(DQNConfig, paths.ROOT / "train" / "small.yaml", {
         "run.out": str(tmp_path), "run.total_steps": 1, "teacher.policy": "greedy", "teacher.steps": 60, "teacher.pretrain_updates": 300, "dqn.epsilon_start": 0.1,
-        "run.eval_baselines": []})
+        "run.eval_baselines": [], "dqn.buffer": REPLAY})
     train(cfg)
 
     def scalar(name):
@@ -263,8 +260,8 @@ def test_bad_checkpoints_give_one_line(tmp_path):
     assert main(["train", "dqn", f"run.out={tmp_path / 'nothing'}", "--resume", "--no-progress"]) == 2
 
 
-def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path):
-    checkpoint = train(config(tmp_path / "run", **{"run.total_steps": 20}))
+def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path, twenty_steps):
+    checkpoint = twenty_steps / "checkpoint.pt"
     policy = load_policy(checkpoint)
     assert policy.turns.shape == (7,)
     out = tmp_path / "ev"
@@ -286,24 +283,15 @@ def test_trained_policy_evaluates_and_renders_like_a_baseline(tmp_path):
 DDPG_TINY = {
     "seed": 4,
     "env": {"num_envs": 2, "overrides": {"episode.k_max": 20}},
-    "net": {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32},
-    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2},
+    "net": NET,
+    "ddpg": {"warmup": 20, "batch": 16, "actor_lr": 1e-3, "critic_lr": 1e-3, "noise_steps": 50, "saturation_penalty": 0.01, "n_step": 2, "buffer": REPLAY},
     "run": {"log_every": 10, "eval_every": 100000, "checkpoint_every": 20, "eval_episodes": 1},
     "sasf": {"sync_every": 15},
 }
 
 
-def ddpg_run(out, total, resume=False, **sections):
-    import runpy
-
-    from acsla import paths
-    from acsla.learning.config import DDPGConfig
-
-    data = copy.deepcopy(DDPG_TINY)
-    data["run"].update(out=str(out), total_steps=total)
-    for name, values in sections.items():
-        data.setdefault(name, {}).update(values)
-    return runpy.run_path(str(paths.ROOT / "train" / "ddpg.py"))["main"](build(DDPGConfig, data), resume=resume, progress=False)
+def ddpg_run(out, total, resume=False, keep=False, **sections):
+    return train(build_config("ddpg", DDPG_TINY, out, **{"run.total_steps": total, **sections}), resume, keep)
 
 
 DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 4, "dagger": True, "weight_end": 0.25, "weight_steps": 30}
@@ -311,13 +299,16 @@ DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 
 
 @pytest.mark.parametrize("teacher", [{}, DDPG_TEACHER])
 def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
-    whole = ddpg_run(tmp_path / "whole", 40, teacher=teacher)
+    whole = ddpg_run(tmp_path / "whole", 40, keep=True, teacher=teacher)
     state = load_checkpoint(whole, algorithm="ddpg")
     assert state["step"] == 40 and state["syncs"] == 40 // 15
     critic = np.loadtxt(tmp_path / "whole" / "ddpg" / "scalars" / "loss_value.csv", delimiter=",")[:, 1]
     assert np.isfinite(critic).all()
     env = {"num_envs": 2, "overrides": {"episode.k_max": 20}, "processes": 2 if teacher else 1}  # the teacher's split run on 2 worker processes
-    ddpg_run(tmp_path / "split", 20, teacher=teacher, env=env)
+    if teacher:
+        ddpg_run(tmp_path / "split", 20, teacher=teacher, env=env)
+    else:  # the whole run as a kill after its checkpoint at 20 leaves it
+        killed_at(tmp_path / "whole", 20, tmp_path / "split")
     split = ddpg_run(tmp_path / "split", 40, resume=True, teacher=teacher, env=env)
     b = load_checkpoint(split)
     for key in state["actor"]:
@@ -365,7 +356,7 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     from acsla import paths
 
     code = main(["train", "dqn", "--config", str(paths.ROOT / "train" / "dqn.yaml"), f"run.out={tmp_path}", "run.total_steps=2",
-                 "--no-progress", "dqn.warmup=40", "env.num_envs=1", "net.hidden=16", "net.map_channels=[4]", "net.coop_channels=[4]"])
+                 "--no-progress", "dqn.warmup=40", "env.num_envs=1", "net.hidden=16", "net.map_channels=[4]", "net.coop_channels=[4]", f"dqn.buffer={REPLAY}"])
     assert code == 0 and (tmp_path / "checkpoint.pt").exists()
     assert main(["train", "dqn", "notanassignment", "--no-progress"]) == 2
     with pytest.raises(SystemExit):  # argparse's own usage error
@@ -427,9 +418,10 @@ def small_search(policy, scenario, steps: int) -> dict[str, float]:
 
 
 # Short training that must search better than random (train/small.yaml): 50 steps x 2 scenarios of
-# the greedy planner's demonstrations, 300 pretraining updates, then 100 RL steps.
+# the greedy planner's demonstrations, 300 pretraining updates, then 100 RL steps (a replay of 500:
+# the 400 transitions train the networks small.yaml's 5,000 trained, to the bit, in a smaller checkpoint).
 BEATS_RANDOM = {"run.total_steps": 100, "run.checkpoint_every": 100, "run.eval_baselines": [], "dqn.epsilon_start": 0.1, "dqn.epsilon_end": 0.05, "dqn.epsilon_steps": 50,
-                "teacher.policy": "greedy", "teacher.steps": 50, "teacher.pretrain_updates": 300, "teacher.loss": "cross_entropy", "teacher.batch": 16}
+                "teacher.policy": "greedy", "teacher.steps": 50, "teacher.pretrain_updates": 300, "teacher.loss": "cross_entropy", "teacher.batch": 16, "dqn.buffer": REPLAY}
 
 
 def test_short_seeded_training_beats_random_search(tmp_path):
@@ -460,12 +452,11 @@ def test_short_seeded_training_beats_random_search(tmp_path):
     assert learned["accuracy"] >= random["accuracy"] - 1 / 24 - 1e-9, figures
 
 
-def test_best_policy_keeps_the_fastest_accurate_evaluation(tmp_path):
+def test_best_policy_keeps_the_fastest_accurate_evaluation(tmp_path, twenty_steps):
     from acsla.learning.common import BestPolicy
     from acsla.learning.config import RunSettings
 
-    cfg = config(tmp_path, **{"run.total_steps": 20})
-    state = load_checkpoint(train(cfg))  # a real policy to keep
+    state = load_checkpoint(twenty_steps / "checkpoint.pt")  # a real policy to keep
     policy = {k: state[k] for k in ("algorithm", "config", "updates", "qnet", "turns", "map_shape", "coop_shape", "ego_shape")}
     best = BestPolicy(RunSettings(out=str(tmp_path / "b"), best_min_accuracy=0.99))
     offers = [(200.0, 1.0, True), (150.0, 0.9, False), (180.0, 1.0, True), (190.0, 1.0, False), (180.0, 1.0, False)]
@@ -536,7 +527,7 @@ def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(t
     assert out.stat().st_size > 10_000
 
 
-def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path):
-    train(config(tmp_path, **{"run.total_steps": 20}))
+def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path, twenty_steps):
+    shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
     with pytest.raises(CheckpointError, match=r"^checkpoint: holds no demonstrations, but the config sets teacher.policy"):
         train(config(tmp_path, **{"run.total_steps": 40, **TEACHER}), resume=True)
