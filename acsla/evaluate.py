@@ -26,7 +26,7 @@ import numpy as np
 
 from acsla.config import ConfigError
 from acsla.curves import STAGING, Curves, consolidate, stage
-from acsla.scenario import as_recorded
+from acsla.scenario import as_recorded, with_defaults
 
 SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
@@ -156,7 +156,7 @@ def same_setup(a: dict[str, Any], b: dict[str, Any]) -> bool:
     for section, name in SWEPT:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
-    return as_recorded(a) == as_recorded(b)
+    return with_defaults(as_recorded(a)) == with_defaults(as_recorded(b))
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:

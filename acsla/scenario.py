@@ -554,6 +554,22 @@ def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def with_defaults(data: dict[str, Any]) -> dict[str, Any]:
+    """A recorded scenario with every field it lacks at today's default: a field added since it
+    was written (and not mapped by as_recorded) changes nothing it ran."""
+
+    def fill(d: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+        out = dict(d)
+        for key, value in defaults.items():
+            if key not in out:
+                out[key] = value
+            elif isinstance(value, dict) and isinstance(out[key], dict):
+                out[key] = fill(out[key], value)
+        return out
+
+    return fill(data, Scenario().to_dict())
+
+
 def _expand_physics_preset(data: dict[str, Any], overrides: dict[str, Any]) -> None:
     """Fill the physics fields from the named preset. A preset named in the overrides replaces the
     scenario's physics fields (the overrides' own fields still win); a preset named only in the

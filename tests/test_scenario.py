@@ -524,3 +524,16 @@ def test_a_recorded_scenario_reads_with_the_behaviour_it_ran():
     assert old["planners"]["lawnmower_reacquire"] is False
     assert "rock_cells" not in as_recorded({"obstacles": [], "belief": {"prior": 0.5}})["belief"]  # no rocks: nothing to keep
     assert as_recorded({"obstacles": [rock], "belief": {"rock_cells": "empty"}})["belief"]["rock_cells"] == "empty"
+
+
+def test_a_folder_written_before_a_new_field_still_resumes():
+    """A field added since a results folder was written takes its default there (unless
+    as_recorded maps it to older behaviour), so the folder resumes; a changed value still refuses."""
+    from acsla.evaluate import same_setup
+    from acsla.scenario import load_scenario
+
+    current = load_scenario("paper").to_dict()
+    old = {k: dict(v) if isinstance(v, dict) else v for k, v in current.items()}
+    del old["planners"]["lookahead_horizon"], old["belief"]["rock_cells"]
+    assert same_setup(old, current)
+    assert not same_setup(old, load_scenario("paper", {"planners.lookahead_horizon": 5}).to_dict())
