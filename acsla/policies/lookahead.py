@@ -37,6 +37,7 @@ class LookaheadPlanner:
         cfg = sc.planners
         turns = np.linspace(-sc.team.max_turn, sc.team.max_turn, cfg.lookahead_candidates)
         self.first, self.second = (a.ravel() for a in np.meshgrid(turns, turns, indexing="ij"))  # (K^2,) each
+        self.k = len(turns)  # sequences per first turn
         self.travel = sc.team.speed * sc.decision_period
         self.cell_xy = task.world.sonar.cell_xy
         self.size = np.asarray(sc.region.size)
@@ -60,6 +61,37 @@ class LookaheadPlanner:
         py = xy[:, 1, None, None] + self.travel * np.cumsum(np.sin(mid), axis=-1) + ahead * np.sin(end)
         return np.stack([px, py, np.broadcast_to(sonar[:, 2, None, None], px.shape)], axis=-1)
 
+    def _drifts(self, points: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Every distinct predicted look of `points` (A, S, H, 3) in one footprint query: per AUV,
+        its K first-step looks (one per first turn, shared by that turn's K sequences: a fifth of
+        the looks), then the S looks of each later step. Returns, per (look, cell) pair, the look
+        within its AUV's block, the cell, the drift if empty and if a target; and the (A, H + 1)
+        pair bounds of each AUV's steps."""
+        a, s, h = points.shape[:3]
+        k = self.k
+        block = k + (h - 1) * s  # distinct looks per AUV
+        distinct = np.concatenate([points[:, ::k, 0], points[:, :, 1:].transpose(0, 2, 1, 3).reshape(a, -1, 3)], axis=1)
+        origin, cells, p_d, p_f = self.task.expected_footprint(distinct.reshape(-1, 3))
+        # A look's expected log-odds drift towards the truth (a KL divergence): if the cell is
+        # empty, and if it holds a target. Weak, long-range looks drift little either way.
+        ratio_on, ratio_off = np.log(p_d) - np.log(p_f), np.log1p(-p_d) - np.log1p(-p_f)
+        towards_empty = -(p_f * ratio_on + (1 - p_f) * ratio_off)
+        towards_target = p_d * ratio_on + (1 - p_d) * ratio_off
+        steps = np.concatenate([[0], k + s * np.arange(h)])  # each step's first look within a block
+        bounds = np.searchsorted(origin, (np.arange(a)[:, None] * block + steps).ravel()).reshape(a, h + 1)
+        return origin % block, cells, towards_empty, towards_target, bounds
+
+    def _evidence(self, look: np.ndarray, compact: np.ndarray, weight: np.ndarray, bounds: np.ndarray, m: int) -> np.ndarray:
+        """(S, m) one drift summed over each sequence's looks at each of m cells: the first step's
+        sums repeated over each first turn's K sequences, then each later step's added in order
+        (the same sums, bit for bit, as one bincount over the sequences' looks in step order)."""
+        k, s = self.k, len(self.first)
+        total = np.repeat(np.bincount(look[bounds[0]:bounds[1]] * m + compact[bounds[0]:bounds[1]], weight[bounds[0]:bounds[1]], minlength=k * m).reshape(k, m), k, axis=0)
+        for step in range(1, len(bounds) - 1):  # a loop over the horizon's later steps (<= a few)
+            part = slice(bounds[step], bounds[step + 1])
+            total += np.bincount((look[part] - (k + (step - 1) * s)) * m + compact[part], weight[part], minlength=s * m).reshape(s, m)
+        return total
+
     def _needs(self, view: TeamView) -> tuple[np.ndarray, np.ndarray]:
         """(N, C) log-odds each AUV's map still needs to decide 'empty' and to decide 'target'
         (L = ln((1 - P) / P): empty is L >= ln(99), a target L <= -ln(99))."""
@@ -78,7 +110,6 @@ class LookaheadPlanner:
     def act(self, view: TeamView) -> np.ndarray:
         sc, cfg = self.scenario, self.scenario.planners
         n, c = view.P.shape
-        s, horizon = len(self.first), cfg.lookahead_horizon
         desired = view.headings.copy()
         active = np.flatnonzero(view.active)
         if active.size == 0:
@@ -88,36 +119,57 @@ class LookaheadPlanner:
         frontier: list[int] = []
         open_cells: dict[int, np.ndarray] = {}
         points = self._predicted_sonar(view.positions[active, :2], view.headings[active], view.sonars[active])  # (A, S, H, 3)
-        origin, cells, p_d, p_f = self.task.expected_footprint(points.reshape(-1, 3))
-        # A look's expected log-odds drift towards the truth (a KL divergence): if the cell is
-        # empty, and if it holds a target. Weak, long-range looks drift little either way.
-        ratio_on, ratio_off = np.log(p_d) - np.log(p_f), np.log1p(-p_d) - np.log1p(-p_f)
-        towards_empty = -(p_f * ratio_on + (1 - p_f) * ratio_off)
-        towards_target = p_d * ratio_on + (1 - p_d) * ratio_off
-        looks = s * horizon
-        bounds = np.searchsorted(origin, np.arange(len(active) + 1) * looks)
+        look, cells, towards_empty, towards_target, bounds = self._drifts(points)
         inside = ((points[..., :2] >= 0) & (points[..., :2] <= self.size)).all(axis=(2, 3))  # (A, S)
         for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims evidence for the next
-            part = slice(bounds[a], bounds[a + 1])
-            index = (origin[part] - a * looks) // horizon * c + cells[part]  # (sequence, cell), flat
-            e0 = np.bincount(index, towards_empty[part], minlength=s * c).reshape(s, c)
-            e1 = np.bincount(index, towards_target[part], minlength=s * c).reshape(s, c)
-            left0 = np.maximum(need0[i] - claimed0, 0.0)
-            left1 = np.maximum(need1[i] - claimed1, 0.0)
-            P = view.P[i]
-            value = (1 - P) * np.minimum(e0, left0) + P * np.minimum(e1, left1)  # (S, C)
+            part = slice(bounds[a, 0], bounds[a, -1])
+            seen = np.zeros(c, dtype=bool)  # only the cells its looks reach: a tenth to a third of the map
+            seen[cells[part]] = True
+            cols = np.flatnonzero(seen)
+            compact = (np.cumsum(seen) - 1)[cells[part]]  # each pair's column among `cols`
+            m, edges = len(cols), bounds[a] - bounds[a, 0]
+            e0 = self._evidence(look[part], compact, towards_empty[part], edges, m)
+            e1 = self._evidence(look[part], compact, towards_target[part], edges, m)
+            left0 = np.maximum(need0[i, cols] - claimed0[cols], 0.0)
+            left1 = np.maximum(need1[i, cols] - claimed1[cols], 0.0)
+            P = view.P[i, cols]
+            value = (1 - P) * np.minimum(e0, left0) + P * np.minimum(e1, left1)  # (S, seen cells)
             gain = np.where(inside[a], value.sum(axis=1), -np.inf)
             choice = int(gain.argmax())
             if gain[choice] >= cfg.lookahead_min_value:
                 desired[i] = view.headings[i] + self.first[choice]
-                claimed0 += e0[choice]
-                claimed1 += e1[choice]
+                claimed0[cols] += e0[choice]
+                claimed1[cols] += e1[choice]
                 continue
             frontier.append(i)
-            open_cells[i] = (left0 > 0) & (left1 > 0)  # undecided on its map, not to be settled by looks claimed above
-        for i, goal in self._assign(view, frontier, open_cells).items():
+            # undecided on its map, not to be settled by looks claimed above
+            open_cells[i] = (need0[i] > claimed0) & (need1[i] > claimed1)
+        goals = self._assign(view, frontier, open_cells)
+        for i, goal in goals.items():
             desired[i] = towards(view, np.repeat(self.cell_xy[goal][None], n, axis=0))[i]
+        if cfg.lookahead_courier:
+            for i, mate in self._couriers(view, [i for i in frontier if i not in goals]).items():
+                desired[i] = towards(view, np.repeat(view.positions[mate, :2][None], n, axis=0))[i]
         return steer(view, desired, sc)
+
+    def _couriers(self, view: TeamView, idle: list[int]) -> dict[int, int]:
+        """For AUVs with nothing left to look at: the nearest working teammate (by travel time) out
+        of communication range whose map decides some cell its own leaves open, or the reverse, so
+        that the last decisions travel to every map instead of being looked for again."""
+        sc, b = self.scenario, self.scenario.belief
+        if not idle:
+            return {}
+        decided = (view.P <= b.p_minus) | (view.P >= b.p_plus)  # (N, C)
+        xy = view.positions[:, :2]
+        rate = sc.team.max_turn / sc.decision_period
+        out: dict[int, int] = {}
+        for i in idle:
+            far = np.linalg.norm(xy - xy[i], axis=1) > sc.team.communication_radius
+            mates = np.flatnonzero(far & view.active & (decided != decided[i]).any(axis=1))
+            if mates.size:
+                time = turn_then_straight_time(xy[i], float(view.headings[i]), xy[mates], sc.team.speed, rate)
+                out[i] = int(mates[time.argmin()])
+        return out
 
     def _assign(self, view: TeamView, frontier: list[int], open_cells: dict[int, np.ndarray]) -> dict[int, int]:
         """Goals for the AUVs with nothing worth looking at nearby: an AUV keeps last step's goal
