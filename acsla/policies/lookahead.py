@@ -74,7 +74,7 @@ class LookaheadPlanner:
         origin, cells, p_d, p_f = self.task.expected_footprint(distinct.reshape(-1, 3))
         # A look's expected log-odds drift towards the truth (a KL divergence): if the cell is
         # empty, and if it holds a target. Weak, long-range looks drift little either way.
-        ratio_on, ratio_off = np.log(p_d) - np.log(p_f), np.log1p(-p_d) - np.log1p(-p_f)
+        ratio_on, ratio_off = np.log(p_d / p_f), np.log((1 - p_d) / (1 - p_f))  # two logs, not four
         towards_empty = -(p_f * ratio_on + (1 - p_f) * ratio_off)
         towards_target = p_d * ratio_on + (1 - p_d) * ratio_off
         steps = np.concatenate([[0], k + s * np.arange(h)])  # each step's first look within a block
