@@ -99,3 +99,73 @@ def test_teacher_policy_accepts_lookahead():
     with pytest.raises(ConfigError) as err:
         load_config(DDPGConfig, paths.TRAIN / "ddpg_teacher.yaml", {"teacher.policy": "nosuch"})
     assert err.value.field == "teacher.policy" and "lookahead" in err.value.rule
+
+
+def _planner_and_view(seed: int = 0, **overrides):
+    env = acsla.make_env("paper", seed=seed, **{"fusion.mode": "exact_once", **overrides})
+    step = env.reset()
+    policy = make_policy("lookahead", np.random.default_rng(seed))
+    policy.reset(env.task)
+    for _ in range(5):  # off the start line: headings and maps differ between AUVs
+        step = env.step(policy.act(env.task.view(step.observation)))
+    return env.task, policy, env.task.view(step.observation)
+
+
+def test_distinct_looks_give_the_sums_of_every_look():
+    # Querying each distinct predicted position once and summing step by step gives the same
+    # evidence, bit for bit, as one footprint query over all K^2 x H looks and one bincount.
+    from acsla.policies.lookahead import look_drifts
+
+    task, policy, view = _planner_and_view()
+    points = policy._predicted_sonar(view.positions[:, :2], view.headings, view.sonars)  # (A, S, H, 3)
+    a, s, h = points.shape[:3]
+    origin, cells, p_d, p_f = task.expected_footprint(points.reshape(-1, 3))
+    empty, target = look_drifts(p_d, p_f)
+    c = view.P.shape[1]
+    look, pair_cells, towards_empty, towards_target, bounds = policy._drifts(points)
+    for auv in range(a):
+        mine = origin // (s * h) == auv
+        index = (origin[mine] - auv * s * h) // h * c + cells[mine]
+        part = slice(bounds[auv, 0], bounds[auv, -1])
+        seen = np.zeros(c, dtype=bool)
+        seen[pair_cells[part]] = True
+        compact = (np.cumsum(seen) - 1)[pair_cells[part]]
+        for direct, drift in ((empty, towards_empty), (target, towards_target)):
+            full = np.bincount(index, direct[mine], minlength=s * c).reshape(s, c)
+            got = policy._evidence(look[part], compact, drift[part], bounds[auv] - bounds[auv, 0], int(seen.sum()))
+            np.testing.assert_array_equal(got, full[:, seen])
+            assert not full[:, ~seen].any()  # no look reaches the cells left out
+
+
+def test_courier_heads_for_the_far_teammate_whose_map_differs():
+    import dataclasses
+
+    _, policy, view = _planner_and_view()
+    positions = view.positions.copy()
+    positions[:, :2] = [[5.0, 5.0], [20.0, 5.0], [5.0, 20.0], [6.0, 6.0]]  # AUV 3 is within R_c of AUV 0
+    P = np.full_like(view.P, 0.5)
+    P[1, 7] = P[2, 7] = P[3, 9] = 0.001  # 1 and 2 decided a cell 0 has open, 3 another
+    headings = np.zeros(len(P))  # all facing east: AUV 1 is ahead of AUV 0, AUV 2 abeam
+    view = dataclasses.replace(view, positions=positions, headings=headings, P=P)
+    assert policy._couriers(view, [0]) == {0: 1}  # the sooner reached of the two far ones; 3 is in range
+    same = dataclasses.replace(view, P=np.full_like(P, 0.5))
+    assert policy._couriers(same, [0]) == {}  # nothing to carry: it flies on
+    gone = dataclasses.replace(view, active=np.array([True, False, True, True]))
+    assert policy._couriers(gone, [0]) == {0: 2}  # a dropped-out AUV hears nothing
+
+
+def test_courier_changes_the_idle_auvs_only():
+    # With the courier off the idle AUVs fly on; on, they turn towards a teammate. Either way the
+    # AUVs with a goal or looks to make steer the same.
+    import dataclasses
+
+    _, on, view = _planner_and_view()
+    _, off, _ = _planner_and_view(**{"planners.lookahead_courier": False})
+    P = np.where(np.arange(view.P.shape[1]) < 400, 0.001, 0.999)[None].repeat(len(view.P), axis=0)  # every map decided
+    P[1:, 0] = 0.5  # ...but AUVs 1-3 still lack one decision AUV 0 holds
+    positions = view.positions.copy()
+    positions[:, :2] = [[20.0, 20.0], [5.0, 5.0], [6.0, 6.0], [5.0, 7.0]]
+    sonars = view.sonars + (positions - view.positions) * [1, 1, 0]  # the sonars move with the hulls
+    view = dataclasses.replace(view, P=P, L=np.log((1 - P) / P), positions=positions, sonars=sonars)
+    a, b = on.act(view), off.act(view)
+    assert a[0] != b[0] and np.allclose(a[1:], b[1:])

@@ -28,6 +28,13 @@ from acsla.policies.travel import turn_then_straight_time
 from acsla.task import CooperativeSearch, TeamView
 
 
+def look_drifts(p_d: np.ndarray, p_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A look's expected log-odds drift towards the truth (a KL divergence between the outcome's
+    laws): if the cell is empty, and if it holds a target. Weak, long-range looks drift little."""
+    ratio_on, ratio_off = np.log(p_d / p_f), np.log((1 - p_d) / (1 - p_f))  # two logs, not four
+    return -(p_f * ratio_on + (1 - p_f) * ratio_off), p_d * ratio_on + (1 - p_d) * ratio_off
+
+
 class LookaheadPlanner:
     name = "lookahead"
 
@@ -72,11 +79,7 @@ class LookaheadPlanner:
         block = k + (h - 1) * s  # distinct looks per AUV
         distinct = np.concatenate([points[:, ::k, 0], points[:, :, 1:].transpose(0, 2, 1, 3).reshape(a, -1, 3)], axis=1)
         origin, cells, p_d, p_f = self.task.expected_footprint(distinct.reshape(-1, 3))
-        # A look's expected log-odds drift towards the truth (a KL divergence): if the cell is
-        # empty, and if it holds a target. Weak, long-range looks drift little either way.
-        ratio_on, ratio_off = np.log(p_d / p_f), np.log((1 - p_d) / (1 - p_f))  # two logs, not four
-        towards_empty = -(p_f * ratio_on + (1 - p_f) * ratio_off)
-        towards_target = p_d * ratio_on + (1 - p_d) * ratio_off
+        towards_empty, towards_target = look_drifts(p_d, p_f)
         steps = np.concatenate([[0], k + s * np.arange(h)])  # each step's first look within a block
         bounds = np.searchsorted(origin, (np.arange(a)[:, None] * block + steps).ravel()).reshape(a, h + 1)
         return origin % block, cells, towards_empty, towards_target, bounds
@@ -86,10 +89,14 @@ class LookaheadPlanner:
         sums repeated over each first turn's K sequences, then each later step's added in order
         (the same sums, bit for bit, as one bincount over the sequences' looks in step order)."""
         k, s = self.k, len(self.first)
-        total = np.repeat(np.bincount(look[bounds[0]:bounds[1]] * m + compact[bounds[0]:bounds[1]], weight[bounds[0]:bounds[1]], minlength=k * m).reshape(k, m), k, axis=0)
-        for step in range(1, len(bounds) - 1):  # a loop over the horizon's later steps (<= a few)
+
+        def sums(step: int, rows: int, first: int) -> np.ndarray:  # float even when no look of this step sees a cell
             part = slice(bounds[step], bounds[step + 1])
-            total += np.bincount((look[part] - (k + (step - 1) * s)) * m + compact[part], weight[part], minlength=s * m).reshape(s, m)
+            return np.bincount((look[part] - first) * m + compact[part], weight[part], minlength=rows * m).astype(float, copy=False).reshape(rows, m)
+
+        total = np.repeat(sums(0, k, 0), k, axis=0)
+        for step in range(1, len(bounds) - 1):  # a loop over the horizon's later steps (<= a few)
+            total += sums(step, s, k + (step - 1) * s)
         return total
 
     def _needs(self, view: TeamView) -> tuple[np.ndarray, np.ndarray]:
