@@ -15,6 +15,10 @@ What it changes against greedy (acsla/policies/greedy.py), each where greedy is 
   of travel, the travel timed with the turn-rate limit (travel.py); the best (AUV, goal) pair is
   assigned first, each goal claims its cluster so the next AUV picks another, and an AUV keeps
   its goal while it stays open (greedy's goals swap between AUVs from one step to the next).
+- Courier (`lookahead_courier`): an AUV with nothing to look at and no open cell left to go for
+  heads for the nearest teammate out of R_c whose map differs from its own in what it decides
+  (greedy's idle AUVs fly on): under exact-once sharing the last decisions then reach every map
+  sooner, and the team map is their mean.
 - Optionally (`lookahead_team_need`), a cell's need is the largest over the AUVs within R_c,
   whose maps the look reaches this step, so an AUV also looks for its neighbours' maps.
 """
