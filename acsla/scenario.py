@@ -371,6 +371,7 @@ class Planners:
     lookahead_min_value: float = 1.0  # log-odds (summed over cells, capped at what each needs); below this it heads for the frontier
     lookahead_cluster_radius: float = 3.0  # m; a frontier goal is worth the open cells this close to it (0: every goal worth 1, nearest by travel time)
     lookahead_team_need: bool = False  # a cell needs what the least decided map within R_c needs (true), or what the AUV's own map needs (false)
+    lookahead_swap_goals: bool = False  # frontier goals swapped between AUVs while a swap shortens their summed travel time
     lookahead_courier: bool = True  # an AUV with nothing to look at heads for the nearest teammate out of R_c whose decisions differ from its own (false: flies on, as before)
 
     def check(self, prefix: str) -> None:

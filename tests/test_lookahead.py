@@ -10,7 +10,7 @@ from acsla import paths
 from acsla.config import ConfigError
 from acsla.evaluate import play
 from acsla.policies import make_policy
-from acsla.policies.travel import turn_then_straight_time
+from acsla.policies.travel import swap_improved, turn_then_straight_time
 
 SPEED, RATE = 0.5, np.radians(30.0)  # the paper's hull: 0.5 m/s, 30 degrees per second
 R = SPEED / RATE  # its turning radius
@@ -169,3 +169,17 @@ def test_courier_changes_the_idle_auvs_only():
     view = dataclasses.replace(view, P=P, L=np.log((1 - P) / P), positions=positions, sonars=sonars)
     a, b = on.act(view), off.act(view)
     assert a[0] != b[0] and np.allclose(a[1:], b[1:])
+
+
+def test_swap_improved():
+    crossed = np.array([[9.0, 1.0], [1.0, 9.0]])  # each vehicle is nearer the other's goal
+    np.testing.assert_array_equal(swap_improved(crossed, np.ones((2, 2), dtype=bool)), [1, 0])
+    np.testing.assert_array_equal(swap_improved(crossed, np.array([[True, False], [True, True]])), [0, 1])  # 0 may not take goal 1
+    np.testing.assert_array_equal(swap_improved(np.array([[1.0, 9.0], [9.0, 1.0]]), np.ones((2, 2), dtype=bool)), [0, 1])  # already the best
+    rng = np.random.default_rng(0)
+    times = rng.uniform(1, 10, (5, 5))
+    goal = swap_improved(times, np.ones((5, 5), dtype=bool))
+    assert sorted(goal) == list(range(5)) and times[np.arange(5), goal].sum() <= np.trace(times)
+    for v in range(5):  # no single swap shortens it further
+        for w in range(5):
+            assert times[v, goal[w]] + times[w, goal[v]] >= times[v, goal[v]] + times[w, goal[w]] - 1e-9

@@ -28,7 +28,7 @@ import numpy as np
 
 from acsla.belief import log_odds
 from acsla.policies.base import steer, towards
-from acsla.policies.travel import turn_then_straight_time
+from acsla.policies.travel import swap_improved, turn_then_straight_time
 from acsla.task import CooperativeSearch, TeamView
 
 
@@ -215,5 +215,10 @@ class LookaheadPlanner:
             goals[i] = g
             taken |= self.claims[g]
             rest.remove(i)
+        if sc.planners.lookahead_swap_goals and len(goals) > 1:  # kept goals may have fallen to the wrong AUV
+            auvs, cells = list(goals), np.array(list(goals.values()))
+            times = np.array([turn_then_straight_time(view.positions[i, :2], float(view.headings[i]), self.cell_xy[cells], sc.team.speed, rate) for i in auvs])
+            allowed = np.array([open_cells[i][cells] for i in auvs])
+            goals = dict(zip(auvs, cells[swap_improved(times, allowed)].tolist()))
         self.goals = goals
         return goals

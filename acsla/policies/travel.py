@@ -24,3 +24,21 @@ def turn_then_straight_time(xy: np.ndarray, heading: float, goals: np.ndarray, s
         arc = np.where(np.isclose(arc, 2 * np.pi), 0.0, arc)
         best = np.minimum(best, np.where(reach, arc / turn_rate + tangent / speed, np.inf))
     return best
+
+
+def swap_improved(times: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """(G,) goal of each of G vehicles after pairwise swaps (2-opt) that shorten the summed travel:
+    `times` [v, g] is vehicle v's time to goal g, vehicle v starting with goal v; `allowed` [v, g]
+    whether v may take g. Swaps until none shortens the sum (a local optimum, not the assignment
+    optimum; each swap shortens the sum, so it ends)."""
+    goal = np.arange(len(times))
+    better = True
+    while better:
+        better = False
+        for v in range(len(goal)):  # a loop over pairs of vehicles (<= 8 AUVs)
+            for w in range(v + 1, len(goal)):
+                gv, gw = goal[v], goal[w]
+                if allowed[v, gw] and allowed[w, gv] and times[v, gw] + times[w, gv] < times[v, gv] + times[w, gw] - 1e-9:
+                    goal[v], goal[w] = gw, gv
+                    better = True
+    return goal
