@@ -183,3 +183,24 @@ def test_swap_improved():
     for v in range(5):  # no single swap shortens it further
         for w in range(5):
             assert times[v, goal[w]] + times[w, goal[v]] >= times[v, goal[v]] + times[w, goal[w]] - 1e-9
+
+
+@pytest.mark.parametrize("swap", [False, True])
+def test_swap_goals_uncrosses_kept_goals(swap):
+    # Two AUVs heading north keep each other's better goal from last step: swapped (on) they each
+    # take the cell straight ahead; kept (off) they fly crossed.
+    import dataclasses
+
+    task, policy, view = _planner_and_view(**{"planners.lookahead_swap_goals": swap})
+    nx = task.scenario.region.cells[0]
+    ahead_of_0, ahead_of_1 = 20 * nx + 5, 20 * nx + 20  # the cells at (5.5, 20.5) and (20.5, 20.5)
+    P = np.full_like(view.P, 0.001)  # every map decided but for those two cells
+    P[:, [ahead_of_0, ahead_of_1]] = 0.5
+    positions = view.positions.copy()
+    positions[:, :2] = [[5.0, 5.0], [20.0, 5.0], [12.0, 3.5], [12.0, 9.0]]
+    sonars = view.sonars + (positions - view.positions) * [1, 1, 0]
+    headings = np.full(len(P), np.pi / 2)
+    view = dataclasses.replace(view, P=P, L=np.log((1 - P) / P), positions=positions, sonars=sonars, headings=headings)
+    policy.goals = {0: ahead_of_1, 1: ahead_of_0}
+    policy.act(view)
+    assert (policy.goals[0], policy.goals[1]) == ((ahead_of_0, ahead_of_1) if swap else (ahead_of_1, ahead_of_0))
