@@ -19,6 +19,8 @@ What it changes against greedy (acsla/policies/greedy.py), each where greedy is 
   heads for the nearest teammate out of R_c whose map differs from its own in what it decides
   (greedy's idle AUVs fly on): under exact-once sharing the last decisions then reach every map
   sooner, and the team map is their mean.
+- Optionally (`lookahead_swap_goals`), frontier goals are swapped between two AUVs while a swap
+  shortens their summed travel time, so a kept goal does not stay with the farther AUV.
 - Optionally (`lookahead_team_need`), a cell's need is the largest over the AUVs within R_c,
   whose maps the look reaches this step, so an AUV also looks for its neighbours' maps.
 """
