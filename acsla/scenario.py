@@ -542,7 +542,8 @@ def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
     """A recorded scenario in today's terms: one written before a field existed ran what that
     field's older behaviour was. Before the physics presets: the reference setting; before the
     lawnmower's re-acquisition phase: lanes flown again; before belief.rock_cells, with rocks on
-    the chart: the prior under them too (without rocks the field changes nothing)."""
+    the chart: the prior under them too (without rocks the field changes nothing); the first
+    lookahead planner's records: no courier."""
     data = dict(data)
     physics = data.get("physics")
     if isinstance(physics, dict) and "preset" not in physics:
@@ -550,6 +551,8 @@ def as_recorded(data: dict[str, Any]) -> dict[str, Any]:
     planners = data.get("planners")
     if isinstance(planners, dict) and "lawnmower_reacquire" not in planners:
         data["planners"] = {**planners, "lawnmower_reacquire": False}
+    if isinstance(planners, dict) and "lookahead_horizon" in planners and "lookahead_courier" not in planners:
+        data["planners"] = {**data["planners"], "lookahead_courier": False}  # the first lookahead had no courier
     belief = data.get("belief")
     if data.get("obstacles") and isinstance(belief, dict) and "rock_cells" not in belief:
         data["belief"] = {**belief, "rock_cells": "prior"}

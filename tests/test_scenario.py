@@ -524,6 +524,9 @@ def test_a_recorded_scenario_reads_with_the_behaviour_it_ran():
     assert old["planners"]["lawnmower_reacquire"] is False
     assert "rock_cells" not in as_recorded({"obstacles": [], "belief": {"prior": 0.5}})["belief"]  # no rocks: nothing to keep
     assert as_recorded({"obstacles": [rock], "belief": {"rock_cells": "empty"}})["belief"]["rock_cells"] == "empty"
+    first_lookahead = as_recorded({"planners": {"lawnmower_reacquire": True, "lookahead_horizon": 4}})["planners"]
+    assert first_lookahead["lookahead_courier"] is False
+    assert "lookahead_courier" not in as_recorded({"planners": {"lawnmower_reacquire": True}})["planners"]  # no lookahead ran there
 
 
 def test_a_folder_written_before_a_new_field_still_resumes():
