@@ -204,3 +204,21 @@ def test_swap_goals_uncrosses_kept_goals(swap):
     policy.goals = {0: ahead_of_1, 1: ahead_of_0}
     policy.act(view)
     assert (policy.goals[0], policy.goals[1]) == ((ahead_of_0, ahead_of_1) if swap else (ahead_of_1, ahead_of_0))
+
+
+@pytest.mark.parametrize("radius", [0.0, 3.0, 4.2])
+def test_cluster_sizes_and_claims_match_the_pairwise_distances(radius):
+    """The stencil over the grid counts what the (cells x cells) distance table would, on
+    rectangular cells too, without the table (GBs at 100 m)."""
+    from acsla.grid import cell_centres
+
+    env = acsla.make_env("paper", **{"region.size": [30.0, 15.0], "region.cells": [40, 10], "planners.lookahead_cluster_radius": radius})
+    policy = make_policy("lookahead", np.random.default_rng(0))
+    policy.reset(env.task)
+    xy = cell_centres(env.task.scenario.region)
+    apart = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+    cells = np.flatnonzero(np.random.default_rng(1).random(len(xy)) < 0.3)
+    near = apart <= max(radius, 1e-9)
+    assert np.array_equal(policy._cluster_sizes(cells), near[np.ix_(cells, cells)].sum(axis=1))
+    reach = max(radius, env.task.scenario.team.sensing_radius)
+    assert all(np.array_equal(policy._claimed_by(g), apart[g] <= reach) for g in cells[:20])

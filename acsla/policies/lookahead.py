@@ -54,11 +54,33 @@ class LookaheadPlanner:
         self.travel = sc.team.speed * sc.decision_period
         self.cell_xy = task.world.sonar.cell_xy
         self.size = np.asarray(sc.region.size)
-        apart = np.linalg.norm(self.cell_xy[:, None] - self.cell_xy[None], axis=-1)  # (C, C) m
-        self.near = apart <= max(cfg.lookahead_cluster_radius, 1e-9)  # a goal's cluster (radius 0: the cell alone)
-        self.claims = apart <= max(cfg.lookahead_cluster_radius, sc.team.sensing_radius)
+        # A goal's cluster (radius 0: the cell alone) as a stencil of grid offsets, and the radius a
+        # goal claims: O(cells) memory, where a (cells x cells) table is GBs at 100 m.
+        (nx, ny), (cw, ch) = sc.region.cells, sc.region.cell_size
+        radius = max(cfg.lookahead_cluster_radius, 1e-9)
+        self.reach = (int(radius // ch), int(radius // cw))
+        oy, ox = np.mgrid[-self.reach[0]: self.reach[0] + 1, -self.reach[1]: self.reach[1] + 1]
+        keep = np.linalg.norm(np.stack([ox * cw, oy * ch], axis=-1), axis=-1) <= radius
+        self.cluster = list(zip(oy[keep].tolist(), ox[keep].tolist()))
+        self.grid = (ny, nx)
+        self.claim_radius = max(cfg.lookahead_cluster_radius, sc.team.sensing_radius)
         self.goals: dict[int, int] = {}  # AUV -> its frontier goal cell, kept while open
         self.l_empty, self.l_target = float(log_odds(sc.belief.p_minus)), float(log_odds(sc.belief.p_plus))
+
+    def _claimed_by(self, goal: int) -> np.ndarray:
+        """The cells a frontier goal claims: within max(cluster radius, R_s) of it."""
+        return np.linalg.norm(self.cell_xy - self.cell_xy[goal], axis=1) <= self.claim_radius
+
+    def _cluster_sizes(self, cells: np.ndarray) -> np.ndarray:
+        """For each of `cells`, how many of `cells` lie within the cluster radius of it (the
+        stencil summed over the grid)."""
+        (ny, nx), (ry, rx) = self.grid, self.reach
+        padded = np.zeros((ny + 2 * ry, nx + 2 * rx), dtype=np.int64)
+        padded[ry: ry + ny, rx: rx + nx].flat[cells] = 1
+        counts = np.zeros((ny, nx), dtype=np.int64)
+        for dy, dx in self.cluster:  # a few dozen offsets
+            counts += padded[ry + dy: ry + dy + ny, rx + dx: rx + dx + nx]
+        return counts.ravel()[cells]
 
     def _predicted_sonar(self, xy: np.ndarray, heading: np.ndarray, sonar: np.ndarray) -> np.ndarray:
         """(A, S, H, 3) sonar positions of A AUVs for every turn sequence over the horizon."""
@@ -196,7 +218,7 @@ class LookaheadPlanner:
             g = self.goals.get(i)
             if g is not None and open_cells[i][g] and not taken[g]:
                 goals[i] = g
-                taken |= self.claims[g]
+                taken |= self._claimed_by(g)
         rate = sc.team.max_turn / sc.decision_period
         rest = [i for i in frontier if i not in goals]
         while rest:
@@ -205,7 +227,7 @@ class LookaheadPlanner:
                 cells = np.flatnonzero(open_cells[i] & ~taken)
                 if cells.size == 0:
                     continue
-                value = self.near[np.ix_(cells, cells)].sum(axis=1)
+                value = self._cluster_sizes(cells)
                 time = turn_then_straight_time(view.positions[i, :2], float(view.headings[i]), self.cell_xy[cells], sc.team.speed, rate)
                 score = value / (time + sc.decision_period)
                 k = int(score.argmax())
@@ -215,7 +237,7 @@ class LookaheadPlanner:
                 break
             _, i, g = best
             goals[i] = g
-            taken |= self.claims[g]
+            taken |= self._claimed_by(g)
             rest.remove(i)
         if sc.planners.lookahead_swap_goals and len(goals) > 1:  # kept goals may have fallen to the wrong AUV
             auvs, cells = list(goals), np.array(list(goals.values()))
