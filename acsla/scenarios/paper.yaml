@@ -92,3 +92,11 @@ planners:
   greedy_horizon: 3
   greedy_candidates: 7
   greedy_min_gain: 0.05
+  lawnmower_reacquire: true  # once its lanes are flown an AUV goes over the cells still undecided
+  lookahead_horizon: 4       # the lookahead planner (docs/planners.md): steps per two-turn sequence
+  lookahead_candidates: 7
+  lookahead_min_value: 1.0   # log-odds; below this it heads for the frontier
+  lookahead_cluster_radius: 3.0
+  lookahead_team_need: false
+  lookahead_swap_goals: false
+  lookahead_courier: true
