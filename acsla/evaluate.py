@@ -26,6 +26,7 @@ import numpy as np
 
 from acsla.config import ConfigError
 from acsla.curves import STAGING, Curves, consolidate, stage
+from acsla.policies import OWN_FIELDS
 from acsla.scenario import as_recorded, with_defaults
 
 SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
@@ -150,13 +151,23 @@ def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[i
     return stamp
 
 
-def same_setup(a: dict[str, Any], b: dict[str, Any]) -> bool:
-    """Two recorded scenarios equal but for the swept fields, whose values every row carries."""
-    a, b = copy.deepcopy(a), copy.deepcopy(b)
-    for section, name in SWEPT:
+def same_setup(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> bool:
+    """Two recorded scenarios equal but for the swept fields, whose values every row carries, and,
+    given the policies `ran` that a folder's rows hold, the fields of planners that never ran there."""
+    a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
+    unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
+    for section, name in [*SWEPT, *(("planners", n) for n in unused)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
-    return with_defaults(as_recorded(a)) == with_defaults(as_recorded(b))
+    return a == b
+
+
+def policies_on_file(path: Path) -> set[str]:
+    """The policies a folder's episodes.csv holds rows of (a torn last row still names one)."""
+    if not path.exists():
+        return set()
+    with path.open() as f:
+        return {r["policy"] for r in csv.DictReader(f) if r.get("policy")}
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -203,9 +214,9 @@ def evaluate(
     # Resuming is only meaningful with the same scenario: refuse to mix results.
     data = scenario.to_dict()
     stamp = out / "scenario.json"
-    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets)):
-        raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
     csv_path = out / "episodes.csv"
+    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets), policies_on_file(csv_path)):
+        raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
     (out / STAGING).mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
     on_file = read_rows(csv_path)

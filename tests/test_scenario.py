@@ -540,3 +540,24 @@ def test_a_folder_written_before_a_new_field_still_resumes():
     del old["planners"]["lookahead_horizon"], old["belief"]["rock_cells"]
     assert same_setup(old, current)
     assert not same_setup(old, load_scenario("paper", {"planners.lookahead_horizon": 5}).to_dict())
+
+
+def test_a_planners_own_fields_matter_only_where_it_ran():
+    """A folder without lookahead rows resumes after a lookahead field changed (and then records
+    the new value); a folder with them refuses. Every planner field but the shared separation
+    belongs to exactly one planner."""
+    from dataclasses import fields
+
+    from acsla.evaluate import same_setup
+    from acsla.policies import OWN_FIELDS
+    from acsla.scenario import Planners, load_scenario
+
+    old = load_scenario("paper").to_dict()
+    new = load_scenario("paper", {"planners.lookahead_courier": False, "planners.lookahead_horizon": 5}).to_dict()
+    assert same_setup(old, new, {"greedy", "lawnmower", "ckpt.pt"})
+    assert not same_setup(old, new, {"greedy", "lookahead"})
+    assert not same_setup(old, new)  # the rows unknown: every field counts
+    assert not same_setup(old, load_scenario("paper", {"planners.separation_gain": 1.0}).to_dict(), {"greedy"})
+    owned = [name for own in OWN_FIELDS.values() for name in own]
+    assert len(owned) == len(set(owned))
+    assert sorted({f.name for f in fields(Planners)} - set(owned)) == ["separation_gain", "separation_radius"]

@@ -1,6 +1,8 @@
 """Searchers with one interface (see base.Policy): random, lawnmower, coverage, greedy, lookahead, waypoints."""
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from acsla.policies.base import Policy
@@ -10,10 +12,20 @@ from acsla.policies.lawnmower import Lawnmower
 from acsla.policies.lookahead import LookaheadPlanner
 from acsla.policies.random_search import RandomSearch
 from acsla.policies.waypoints import Waypoints
+from acsla.scenario import Planners
 
 BASELINES = ("random", "lawnmower", "coverage", "greedy")  # Table 1's: what acsla demo and bench run by default
 PLANNERS = (*BASELINES, "lookahead")  # every searcher evaluate, sweep and teacher.policy accept (lookahead: docs/planners.md)
 POLICIES = (*PLANNERS, "waypoints")  # waypoints: the scenario's mission routes, for videos
+# The `planners.*` fields that only this searcher reads: a results folder without its rows does
+# not depend on them (acsla.evaluate resumes such a folder after they change).
+OWN_FIELDS = {
+    "random": ("random_turn_probability",),
+    "lawnmower": ("lane_quality", "lane_overlap", "lawnmower_reacquire"),
+    "coverage": ("coverage_arrive",),
+    "greedy": ("greedy_horizon", "greedy_candidates", "greedy_min_gain"),
+    "lookahead": tuple(f.name for f in fields(Planners) if f.name.startswith("lookahead_")),
+}
 
 
 def make_policy(name: str, rng: np.random.Generator) -> Policy:
@@ -34,4 +46,4 @@ def make_policy(name: str, rng: np.random.Generator) -> Policy:
     raise ValueError(f"unknown policy {name!r} (known: {', '.join(POLICIES)}; a checkpoint .pt file loads through acsla.searchers)")
 
 
-__all__ = ["BASELINES", "PLANNERS", "POLICIES", "Policy", "make_policy"]
+__all__ = ["BASELINES", "OWN_FIELDS", "PLANNERS", "POLICIES", "Policy", "make_policy"]
