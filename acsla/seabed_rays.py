@@ -46,6 +46,8 @@ class SeabedTracer:
         Each end must lie on the surface (as a sonar's cell point does): h = 0 there, so every
         segment hits. The part of a segment outside the grid's extent meets no seabed."""
         o = np.asarray(origins, dtype=float)
+        if not len(o):  # no segment (every sonar failed): the min() of the bound pass has no identity
+            return np.zeros(0)
         delta = np.asarray(ends, dtype=float) - o
         length = np.sqrt(np.einsum("mk,mk->m", delta, delta))
         g0, dg = o[:, :2] * self._per_grid, delta[:, :2] * self._per_grid

@@ -168,6 +168,16 @@ def test_link_loss_and_dropout_missions_complete(mode):
     assert summary["recall"] >= 2 / 3  # the others carried on and found targets
 
 
+@pytest.mark.parametrize("policy", ["greedy", "lookahead"])
+def test_a_team_whose_every_auv_failed_runs_on_to_k_max(policy):
+    """With every sonar failed a scan casts no ray: the seabed tracer gets no segment (it raised
+    ValueError from min() over an empty array) and the episode runs on, truncated at k_max."""
+    drops = [{"auv": 0, "step": 2}, {"auv": 1, "step": 4}]
+    env, last, rewards, _ = run(policy, **{"team.num_auvs": 2, "fusion.dropouts": drops, "episode.k_max": 12})
+    assert last.last() and env.task.step == 12 and not env.task.world.active.any()
+    assert np.abs(rewards[5:]).max() == 0.0
+
+
 def test_failed_auv_is_not_heard():
     env, *_ = run("greedy", **{"fusion.dropouts": [{"auv": 0, "step": 0}], "episode.k_max": 5})
     heard = env.task.heard
