@@ -205,7 +205,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
     from acsla import cluster
-    from acsla.evaluate import evaluate, report
+    from acsla.evaluate import check_distinct, evaluate, report
     from acsla.folder_lock import hold
     from acsla.policies import PLANNERS
 
@@ -213,6 +213,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     # The scenario's own team size and target count stand unless an option names others
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
+    check_distinct(policy=args.policy, targets=targets, num_auvs=num_auvs)
     for name in args.policy:
         _check_policy(name, PLANNERS, scenario)
     for n in num_auvs:  # validate every configuration before any work starts

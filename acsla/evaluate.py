@@ -79,6 +79,15 @@ def _worker_init() -> None:
         pass
 
 
+def check_distinct(**lists: list) -> None:
+    """Refuse a value listed twice in --policy, --targets or --num-auvs: its jobs would share one
+    key, so both would run and write rows, and the cell would count its episodes twice."""
+    for option, values in lists.items():
+        twice = sorted({str(v) for v in values if values.count(v) > 1})
+        if twice:
+            raise ConfigError(f"--{option.replace('_', '-')}", f"listed more than once: {', '.join(twice)}")
+
+
 def play(env, policy, seed: int, on_step: Callable[[], None] | None = None) -> dict[str, float]:
     """One episode of `policy` in a dm_env made by acsla.make_env, from the episode `seed` names;
     `on_step` (if given) looks at the task after every step."""
@@ -210,6 +219,7 @@ def evaluate(
     this call shuts down."""
     from tqdm import tqdm
 
+    check_distinct(policy=policies, targets=targets, num_auvs=num_auvs)
     out.mkdir(parents=True, exist_ok=True)
     # Resuming is only meaningful with the same scenario: refuse to mix results.
     data = scenario.to_dict()

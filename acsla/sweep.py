@@ -230,6 +230,7 @@ def _json(data: Any) -> Any:
 
 def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
     from acsla.cli import _check_policy
+    from acsla.evaluate import check_distinct
     from acsla.policies import PLANNERS
     from acsla.searchers import is_checkpoint
 
@@ -240,6 +241,10 @@ def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
         except ConfigError as err:
             raise ConfigError("evaluate.policies", err.rule) from None
         policies.append(str(Path(name).resolve()) if is_checkpoint(name) else name)  # workers may run elsewhere
+    try:  # a policy twice would share its rows' key (and the summary's one entry per policy)
+        check_distinct(policy=policies)
+    except ConfigError as err:
+        raise ConfigError("evaluate.policies", err.rule) from None
     return {"scenario": _beside(path, spec.scenario or "paper"), "policies": policies}
 
 

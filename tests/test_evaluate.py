@@ -2,8 +2,10 @@
 import csv
 
 import numpy as np
+import pytest
 
 from acsla.cli import main
+from acsla.config import ConfigError
 from acsla.evaluate import Job, evaluate, mean_se, paired, read_rows, run_episode, table1
 from acsla.scenario import load_scenario
 
@@ -66,6 +68,19 @@ def test_cli_evaluate_team_sizes_and_bad_input(tmp_path, capsys):
     assert main(["evaluate", "--policy", "nosuch", "--out", str(out)]) == 2
     assert main(["evaluate", "--num-auvs", "33", "--out", str(out)]) == 2
     assert "num_auvs" in capsys.readouterr().err
+
+
+def test_a_value_listed_twice_is_refused_before_anything_runs(tmp_path, capsys):
+    """Jobs of a repeated policy, target count or team size share one key: both ran and wrote rows,
+    so that cell counted every episode twice."""
+    for option, values in (("--policy", ["random", "random"]), ("--targets", ["2", "2"]), ("--num-auvs", ["3", "3"])):
+        out = tmp_path / option.strip("-")
+        assert main(["evaluate", option, *values, "--episodes", "1", "--out", str(out), *QUICK]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == f"acsla: error: {option}: listed more than once: {values[0]}" and not out.exists()
+    with pytest.raises(ConfigError, match="--targets: listed more than once"):
+        evaluate(load_scenario("paper", **{"episode.k_max": 5}), ["random"], [2, 2], [4], 1, 0, tmp_path / "lib", workers=1, progress=False)
+    assert not (tmp_path / "lib").exists()
 
 
 def test_table1_layout():

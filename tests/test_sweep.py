@@ -188,6 +188,7 @@ def _refused(capsys, out: Path, *words: str) -> None:
     ({"axes": {"train.seed": [0, 1]}}, ["axes.train.seed", "only with run: train"]),
     ({"axes": {"policy": [1, 2]}}, ["axes.policy: an axis may not be named 'policy'"]),
     ({"evaluate": {"policies": ["greedy", "cleverest"]}}, ["evaluate.policies: unknown policy 'cleverest'"]),
+    ({"evaluate": {"policies": ["greedy", "lawnmower", "greedy"]}}, ["evaluate.policies: listed more than once: greedy"]),
     ({"evaluate": {"policies": ["greedy"], "episodes": 0}}, ["evaluate.episodes: must be >= 1"]),
     ({"run": "train"}, ["evaluate.policies: only with run: evaluate"]),
     ({"run": "train", "evaluate": {}, "train": {"settings": {"dqn.lr": -1}}}, ["train.settings: dqn.lr: must be > 0"]),
