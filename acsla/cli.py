@@ -107,12 +107,20 @@ def cmd_curves(args: argparse.Namespace) -> int:
     labels = args.label or [Path(r).name for r in args.runs]
     if len(labels) != len(args.runs):
         raise ConfigError("--label", f"one per run: {len(args.runs)} runs, {len(labels)} labels")
+    if len(set(labels)) < len(labels):  # one legend entry per label: a repeated one drew one run only
+        if args.label:
+            raise ConfigError("--label", f"one label per run, each different: got {' '.join(labels)}")
+        labels = list(args.runs)  # runs/a/dqn and runs/b/dqn: their paths tell them apart
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise ConfigError("--out", f"a .png file, got {args.out}")
     try:
         runs = {label: run_scalars(run) for label, run in zip(labels, args.runs)}
     except ValueError as err:
         raise ConfigError("curves", str(err)) from None
-    training_curves(runs, Path(args.out))
-    print(f"wrote {args.out}: the periodic evaluations of {len(runs)} run(s) against their baselines")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    training_curves(runs, out)
+    print(f"wrote {out}: the periodic evaluations of {len(runs)} run(s) against their baselines")
     return 0
 
 

@@ -40,6 +40,28 @@ def test_curves_plots_logged_runs_and_refuses_a_folder_without_one(tmp_path, cap
     assert len(err) == 2 and "no periodic evaluation logged there" in err[0] and "--label: one per run" in err[1]
 
 
+def test_curves_draws_every_run_even_when_two_folders_share_a_name(tmp_path, capsys, monkeypatch):
+    """Labels key the runs: two folders named alike (runs/a/dqn, runs/b/dqn) drew one run, and an
+    --out in a folder not yet made was a FileNotFoundError from matplotlib."""
+    from acsla import plots
+
+    logs = []
+    for name in ("a", "b"):
+        run = tmp_path / name / "dqn"
+        (run / "eval" / "learned").mkdir(parents=True)
+        (run / "eval" / "learned" / "search_time.csv").write_text("0,150.0\n500,140.0\n")
+        logs.append(str(run))
+    drawn = []
+    monkeypatch.setattr(plots, "training_curves", lambda runs, path: drawn.append((list(runs), path)))
+    png = tmp_path / "new" / "curves.png"
+    assert main(["curves", *logs, "--out", str(png)]) == 0
+    assert drawn == [(logs, png)] and png.parent.is_dir()
+    assert main(["curves", *logs, "--label", "x", "x", "--out", str(png)]) == 2
+    assert main(["curves", *logs, "--out", str(tmp_path / "curves.pdf")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "--label: one label per run, each different" in err[0] and "--out: a .png file" in err[1]
+
+
 def test_a_training_run_draws_its_curve(tmp_path, capsys):
     from acsla import paths
 
