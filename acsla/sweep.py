@@ -248,11 +248,27 @@ def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
     return {"scenario": _beside(path, spec.scenario or "paper"), "policies": policies}
 
 
+def _check_flyable(policies: list[str], scenario) -> None:
+    """Each checkpoint among `policies` can fly this cell's scenario (its θ_max, its shapes): else
+    the cell's worker raised the policy's ValueError as a traceback once the sweep was under way."""
+    from acsla.cli import _check_policy
+    from acsla.policies import PLANNERS
+    from acsla.searchers import is_checkpoint
+
+    for name in policies:
+        if is_checkpoint(name):
+            try:
+                _check_policy(name, PLANNERS, scenario)
+            except ConfigError as err:
+                raise ConfigError("evaluate.policies", err.rule) from None
+
+
 def _evaluate_job(spec: GridFile, context: dict[str, Any], name: str, scenario_fields: dict[str, Any], training: dict[str, Any]) -> CellJob:
     from acsla.evaluate import recorded_scenario
     from acsla.scenario import load_scenario
 
     scenario = load_scenario(context["scenario"], {**spec.overrides, **scenario_fields})
+    _check_flyable(context["policies"], scenario)
     seed = scenario.seed if spec.evaluate.seed is None else spec.evaluate.seed
     data = scenario.to_dict()
     run = {"run": "evaluate", "scenario": recorded_scenario(data, [scenario.team.num_auvs], [scenario.targets.count]), "policies": spec.evaluate.policies, "episodes": spec.evaluate.episodes, "seed": seed}

@@ -200,6 +200,18 @@ def test_bad_grids_are_one_line_naming_the_field(tmp_path, capsys, change, words
     _refused(capsys, out, *words)
 
 
+def test_a_checkpoint_that_cannot_fly_a_cell_is_refused_before_anything_runs(tmp_path, capsys):
+    """Each cell's scenario is checked against the checkpoints (its θ_max here): the worker used to
+    raise the policy's ValueError as a traceback once earlier cells had run."""
+    from acsla import paths
+
+    grid = {"scenario": "paper", "overrides": {"episode.k_max": 3, "team.boundary_margin": 4.0}, "axes": {"team.max_turn_deg": [30.0, 25.0]},
+            "evaluate": {"policies": [str(paths.ROOT / "docs" / "models" / "acsla_dqn.pt")], "episodes": 1, "seed": 0}}
+    out = tmp_path / "none"
+    assert main(["sweep", "--grid", str(write_grid(tmp_path, grid)), "--out", str(out), "--workers", "1"]) == 2
+    _refused(capsys, out, "cell team.max_turn_deg=25.0: evaluate.policies", "trained for θ_max = 30.0°, the scenario has 25.0°")
+
+
 def test_missing_ray_extra_is_one_line_saying_how_to_install(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray fails as without the extra
     out = tmp_path / "none"
