@@ -23,6 +23,9 @@ class ConfigError(ValueError):
         self.rule = rule
         super().__init__(f"{field}: {rule}")
 
+    def __reduce__(self):  # pickled as (field, rule): a worker process's error reaches the driver as itself
+        return type(self), (self.field, self.rule)
+
 
 T = TypeVar("T")
 

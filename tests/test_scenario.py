@@ -561,3 +561,19 @@ def test_a_planners_own_fields_matter_only_where_it_ran():
     owned = [name for own in OWN_FIELDS.values() for name in own]
     assert len(owned) == len(set(owned))
     assert sorted({f.name for f in fields(Planners)} - set(owned)) == ["separation_gain", "separation_radius"]
+
+
+def test_config_error_survives_pickling():
+    """A worker process's ConfigError (env workers, the evaluate pool, Ray) is pickled to the
+    driver: it used to fail to unpickle (its __init__ takes field and rule), so the driver got
+    another error than the one line the CLI prints for bad input."""
+    import pickle
+
+    from acsla.env_workers import _error
+
+    err = pickle.loads(pickle.dumps(ConfigError("sonar.d_max", "must be > 0, got -1")))
+    assert isinstance(err, ConfigError) and (err.field, err.rule, str(err)) == ("sonar.d_max", "must be > 0, got -1", "sonar.d_max: must be > 0, got -1")
+    try:
+        raise ConfigError("team.num_auvs", "must be between 1 and 32, got 40")
+    except ConfigError as raised:
+        assert type(_error(raised)[1]) is ConfigError
