@@ -175,6 +175,16 @@ def leaf_paths(cls: type, prefix: str = "") -> dict[str, list[str]]:
     return out
 
 
+def retired_paths(cls: type, prefix: str = "") -> dict[str, tuple[str, str]]:
+    """Every RETIRED key in the tree: its name -> (its dotted path, what replaced it)."""
+    out = {name: (f"{prefix}.{name}" if prefix else name, advice) for name, advice in getattr(cls, "RETIRED", {}).items()}
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            out.update(retired_paths(hints[f.name], f"{prefix}.{f.name}" if prefix else f.name))
+    return out
+
+
 def apply_overrides(data: dict[str, Any], cls: type, overrides: dict[str, Any]) -> dict[str, Any]:
     """Set fields in a raw mapping by dotted path ("sonar.d_max"), by "__" path, or by a unique name."""
     names = leaf_paths(cls)
@@ -183,7 +193,10 @@ def apply_overrides(data: dict[str, Any], cls: type, overrides: dict[str, Any]) 
         if "." not in path:
             paths = names.get(path)
             if not paths:
-                raise ConfigError(key, "unknown override (not a field of the scenario)")
+                retired = retired_paths(cls).get(path)
+                if retired is not None:  # as build() says it of a dotted path (threads=2, not env.threads=2)
+                    raise ConfigError(retired[0], f"no longer a setting: {retired[1]}")
+                raise ConfigError(key, f"unknown override (not a field of the {'scenario' if cls.__name__ == 'Scenario' else 'config'})")
             if len(paths) > 1:
                 raise ConfigError(key, f"ambiguous override: name one of {', '.join(paths)}")
             path = paths[0]

@@ -380,6 +380,8 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"teacher.weight_end": -0.5, "teacher.weight_steps": 10}, "teacher.weight_end: must be >= 0"),
     ({"teacher.weight_end": 0.5}, "teacher.weight_steps: must be >= 1 when weight_end is set"),
     ({"env.threads": 2}, "env.threads: no longer a setting: use env.processes"),
+    ({"threads": 2}, "env.threads: no longer a setting: use env.processes"),  # by its name alone, as key=value takes any unique field
+    ({"nosuch": 2}, "nosuch: unknown override (not a field of the config)"),
 ])
 def test_bad_training_config_gives_one_line(changes, message):
     from acsla import paths
