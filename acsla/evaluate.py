@@ -163,12 +163,27 @@ def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[i
 def same_setup(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> bool:
     """Two recorded scenarios equal but for the swept fields, whose values every row carries, and,
     given the policies `ran` that a folder's rows hold, the fields of planners that never ran there."""
+    return not setup_differences(a, b, ran)
+
+
+def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> list[str]:
+    """The dotted fields in which two recorded scenarios differ, as same_setup compares them (so
+    that a refused resume can name them)."""
     a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
     unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
     for section, name in [*SWEPT, *(("planners", n) for n in unused)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
-    return a == b
+    return _differences(a, b)
+
+
+def _differences(a: Any, b: Any, path: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for key in sorted({*a, *b}, key=str) for d in _differences(a.get(key, _MISSING), b.get(key, _MISSING), f"{path}.{key}" if path else str(key))]
+    return [] if a == b else [path or "(the whole scenario)"]
+
+
+_MISSING = object()  # a key one side lacks
 
 
 def policies_on_file(path: Path) -> set[str]:
@@ -225,8 +240,10 @@ def evaluate(
     data = scenario.to_dict()
     stamp = out / "scenario.json"
     csv_path = out / "episodes.csv"
-    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets), policies_on_file(csv_path)):
-        raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
+    differ = setup_differences(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets), policies_on_file(csv_path)) if stamp.exists() else []
+    if differ:
+        shown = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
+        raise ConfigError("--out", f"{out} holds results of a different scenario ({shown} differ; see {stamp}); use another folder")
     (out / STAGING).mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
     on_file = read_rows(csv_path)

@@ -83,6 +83,18 @@ def test_a_value_listed_twice_is_refused_before_anything_runs(tmp_path, capsys):
     assert not (tmp_path / "lib").exists()
 
 
+def test_a_folder_of_another_scenario_is_refused_naming_the_fields_that_differ(tmp_path, capsys):
+    out = tmp_path / "ev"
+    run = ["evaluate", "--policy", "random", "--targets", "2", "--episodes", "1", "--out", str(out), "--workers", "1", *QUICK]
+    assert main(run) == 0
+    csv_before = (out / "episodes.csv").read_bytes()
+    capsys.readouterr()
+    assert main([*run, "--set", "sonar.d_max=12", "--set", "fusion.mode=exact_once"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"acsla: error: --out: {out} holds results of a different scenario (fusion.mode, sonar.d_max differ; see ") and "\n" not in err
+    assert (out / "episodes.csv").read_bytes() == csv_before
+
+
 def test_table1_layout():
     rows = [
         {"policy": p, "targets": t, "num_auvs": 4, "seed": s, "search_time": st, "accuracy": acc}
