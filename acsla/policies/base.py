@@ -48,3 +48,9 @@ def towards(view: TeamView, points: np.ndarray) -> np.ndarray:
     """Headings from each AUV to a point each."""
     d = points - view.positions[:, :2]
     return np.arctan2(d[:, 1], d[:, 0])
+
+
+def heading_to(view: TeamView, i: int, point: np.ndarray) -> float:
+    """AUV i's heading to one point (towards() for one AUV, the same bits)."""
+    d = point - view.positions[i, :2]
+    return float(np.arctan2(d[1], d[0]))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from acsla.belief import entropy
-from acsla.policies.base import steer, towards
+from acsla.policies.base import heading_to, steer
 from acsla.task import CooperativeSearch, TeamView
 
 
@@ -53,7 +53,7 @@ class GreedyInformation:
 
     def act(self, view: TeamView) -> np.ndarray:
         sc = self.scenario
-        n, c = view.P.shape
+        c = view.P.shape[1]
         k, horizon = len(self.turns), sc.planners.greedy_horizon
         sonar = view.sonars
         claimed = np.zeros(c, dtype=bool)
@@ -69,7 +69,7 @@ class GreedyInformation:
         looks = points.shape[1] * points.shape[2]
         bounds = np.searchsorted(origin, np.arange(len(active) + 1) * looks)
         inside = ((points[..., :2] >= 0) & (points[..., :2] <= self.size)).all(axis=(2, 3))  # (A, K) turns that stay in the region
-        for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims cells for the next
+        for a, i in enumerate(active):  # a loop over AUVs (<= 32): each claims cells for the next
             part = slice(bounds[a], bounds[a + 1])
             cell, p_d, p_f = cells[part], p_ds[part], p_fs[part]
             info = np.where(claimed[cell], 0.0, look_information(view.P[i, cell], p_d, p_f, prior[i, cell]))
@@ -88,6 +88,6 @@ class GreedyInformation:
                 continue
             d = np.linalg.norm(self.cell_xy[open_cells] - view.positions[i, :2], axis=1)
             goal = open_cells[d.argmin()]
-            desired[i] = towards(view, np.repeat(self.cell_xy[goal][None], n, axis=0))[i]
+            desired[i] = heading_to(view, i, self.cell_xy[goal])
             claimed |= np.linalg.norm(self.cell_xy - self.cell_xy[goal], axis=1) <= sc.team.sensing_radius
         return steer(view, desired, sc)

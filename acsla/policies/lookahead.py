@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from acsla.belief import log_odds
-from acsla.policies.base import steer, towards
+from acsla.policies.base import heading_to, steer
 from acsla.policies.travel import swap_improved, turn_then_straight_time
 from acsla.task import CooperativeSearch, TeamView
 
@@ -144,7 +144,7 @@ class LookaheadPlanner:
 
     def act(self, view: TeamView) -> np.ndarray:
         sc, cfg = self.scenario, self.scenario.planners
-        n, c = view.P.shape
+        c = view.P.shape[1]
         desired = view.headings.copy()
         active = np.flatnonzero(view.active)
         if active.size == 0:
@@ -156,7 +156,7 @@ class LookaheadPlanner:
         points = self._predicted_sonar(view.positions[active, :2], view.headings[active], view.sonars[active])  # (A, S, H, 3)
         look, cells, towards_empty, towards_target, bounds = self._drifts(points)
         inside = ((points[..., :2] >= 0) & (points[..., :2] <= self.size)).all(axis=(2, 3))  # (A, S)
-        for a, i in enumerate(active):  # a loop over AUVs (<= 8): each claims evidence for the next
+        for a, i in enumerate(active):  # a loop over AUVs (<= 32): each claims evidence for the next
             part = slice(bounds[a, 0], bounds[a, -1])
             seen = np.zeros(c, dtype=bool)  # only the cells its looks reach: a tenth to a third of the map
             seen[cells[part]] = True
@@ -181,10 +181,10 @@ class LookaheadPlanner:
             open_cells[i] = (need0[i] > claimed0) & (need1[i] > claimed1)
         goals = self._assign(view, frontier, open_cells)
         for i, goal in goals.items():
-            desired[i] = towards(view, np.repeat(self.cell_xy[goal][None], n, axis=0))[i]
+            desired[i] = heading_to(view, i, self.cell_xy[goal])
         if cfg.lookahead_courier:
             for i, mate in self._couriers(view, [i for i in frontier if i not in goals]).items():
-                desired[i] = towards(view, np.repeat(view.positions[mate, :2][None], n, axis=0))[i]
+                desired[i] = heading_to(view, i, view.positions[mate, :2])
         return steer(view, desired, sc)
 
     def _couriers(self, view: TeamView, idle: list[int]) -> dict[int, int]:

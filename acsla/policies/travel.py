@@ -35,7 +35,7 @@ def swap_improved(times: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     better = True
     while better:
         better = False
-        for v in range(len(goal)):  # a loop over pairs of vehicles (<= 8 AUVs)
+        for v in range(len(goal)):  # a loop over pairs of vehicles (<= 32 AUVs: 496 pairs a pass)
             for w in range(v + 1, len(goal)):
                 gv, gw = goal[v], goal[w]
                 if allowed[v, gw] and allowed[w, gv] and times[v, gw] + times[w, gv] < times[v, gv] + times[w, gw] - 1e-9:
