@@ -322,7 +322,7 @@ def make_parser() -> argparse.ArgumentParser:
     render.add_argument("--frames-per-step", type=int, default=2, help="frames per decision step (default: 2)")
     render.add_argument("--camera", default="oblique", help="top, oblique or chase (default: oblique)")
     render.add_argument("--chase-auv", type=int, default=0, help="which AUV the chase camera follows")
-    render.add_argument("--policy", default="waypoints", help="who flies: random, lawnmower, coverage, greedy, or waypoints (the scenario's mission; default)")
+    render.add_argument("--policy", default="waypoints", help="who flies: random, lawnmower, coverage, greedy, lookahead, a checkpoint .pt, or waypoints (the scenario's mission; default)")
     render.add_argument("--route", action="append", type=_parse_route, metavar="'x,y x,y ...'", help="with --policy waypoints: once for all AUVs, or once per AUV")
     render.add_argument("--no-map", action="store_true", help="do not draw the team-map panel")
     render.add_argument("--snapshot", default=None, help="also save the last frame as a PNG")
@@ -333,7 +333,7 @@ def make_parser() -> argparse.ArgumentParser:
 
     evaluate = sub.add_parser("evaluate", help="run seeded episodes and report the paper's Table 1, entropy curves and maps")
     _scenario_args(evaluate)
-    evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="baselines to evaluate")
+    evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="planners (random, lawnmower, coverage, greedy, lookahead) or checkpoint .pt files to evaluate, each once")
     evaluate.add_argument("--targets", nargs="+", type=int, default=None, help="target counts (default: the scenario's targets.count; 2 3 4 gives Table 1)")
     evaluate.add_argument("--num-auvs", nargs="+", type=int, default=None, help="team sizes (default: the scenario's team.num_auvs; 3 4 5 6 7 gives Fig. 7)")
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")
