@@ -265,8 +265,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from acsla.folder_lock import hold
     from acsla.learning.config import DQNConfig, load_config
 
+    from acsla.evaluate import check_distinct
+    from acsla.scenario import load_scenario
+
     out = Path(args.out)
     cfg = load_config(DQNConfig, paths.TRAIN / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
+    # The evaluation's options checked before the training, not minutes after it
+    for option, value in (("--episodes", args.episodes), ("--workers", args.workers), ("--video-steps", args.video_steps)):
+        if value < 1:
+            raise ConfigError(option, f"must be >= 1, got {value}")
+    check_distinct(targets=args.targets or [])
+    scenario = load_scenario(cfg.env.scenario, cfg.env.overrides)
+    for t in args.targets or []:
+        load_scenario(scenario, {"targets.count": t})
     with contextlib.ExitStack() as held:  # the demo's folder, its run folder and its evaluation folder
         for folder, option in ((out, "--out"), (Path(cfg.run.out), "run.out"), (out / "eval", "--out")):
             held.enter_context(hold(folder, option))

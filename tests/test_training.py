@@ -338,6 +338,24 @@ def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
         assert (out / name).stat().st_size > 0
 
 
+@pytest.mark.parametrize("option, value, message", [
+    ("--workers", "0", "--workers: must be >= 1, got 0"),
+    ("--episodes", "0", "--episodes: must be >= 1, got 0"),
+    ("--targets", "3 3", "--targets: listed more than once: 3"),
+    ("--targets", "700", "targets.count: more targets (700) than cells (625)"),
+])
+def test_demo_refuses_bad_evaluation_options_before_it_trains(tmp_path, capsys, option, value, message):
+    """The evaluation's options were first used after the training (minutes in), as a traceback
+    from the process pool (--workers 0) or a ConfigError then."""
+    out = tmp_path / "demo"
+    tiny = ["run.total_steps=2", "dqn.warmup=64", "dqn.buffer=500", "run.eval_every=1000", "teacher.steps=1", "teacher.pretrain_updates=1", "env.num_envs=1", "env.processes=1",
+            'env.overrides={"episode.k_max": 3}', "--video-steps", "1", "--no-progress"]
+    assert main(["demo", "--out", str(out), *tiny, option, *value.split()]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"acsla: error: {message}") and "\n" not in err
+    assert not (out / "train").exists()
+
+
 def test_ddpg_pretraining_clones_the_teachers_turns(tmp_path):
     """DDPG from demonstrations: pretraining on the greedy planner's turns (small scenario)
     narrows the actor's mean gap to them by 15% at least. Measured: 16.2° before, 11.8° after
