@@ -177,8 +177,7 @@ class SplitBatch:
         return join([local, *self._gather()])
 
     def _part(self, k: int, args: tuple) -> tuple:
-        indices = self.slices[k]
-        return tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
+        return part(args, self.slices[k])
 
     def _gather(self) -> list:
         """Every worker's reply to the last request; the first error, if any, raised after all
@@ -219,6 +218,11 @@ class SplitBatch:
 
     def close(self) -> None:
         self._finalizer()
+
+
+def part(args: tuple, indices: range) -> tuple:
+    """One slice's arguments: numpy arrays cut along the batch, anything else as it is."""
+    return tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
 
 
 def join(parts: list) -> Any:

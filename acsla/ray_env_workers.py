@@ -24,7 +24,7 @@ from __future__ import annotations
 import uuid
 from typing import Any
 
-from acsla.env_workers import EnvWorkerError, join, split
+from acsla.env_workers import EnvWorkerError, join, part, split
 
 CONFIG_FIELDS = {"--address": "collector.address", "--workers": "collector.num_workers", "--backend": "collector.backend"}  # acsla.cluster's options
 _BATCHES: dict[str, Any] = {}  # in a worker process: token -> its ScenarioBatch
@@ -86,16 +86,11 @@ class RayEnvWorkers:
         return list(self._executor.pids) if self._executor is not None else []
 
     def call(self, method: str, *args) -> Any:
-        """ScenarioBatch.`method` on every slice, as EnvWorkers.call (numpy arguments split along
+        """ScenarioBatch.`method` on every slice, as SplitBatch.call (numpy arguments split along
         the batch, results joined)."""
-        import numpy as np
-
         if self._broken is not None:
             raise EnvWorkerError(self._broken)
-        refs = []
-        for actor, indices in zip(self._actors, self.slices):
-            part = tuple(a[indices.start:indices.stop] if isinstance(a, np.ndarray) else a for a in args)
-            refs.append(actor.call.remote(_run, self._token, method, part))
+        refs = [actor.call.remote(_run, self._token, method, part(args, indices)) for actor, indices in zip(self._actors, self.slices)]
         return join(self._gather(refs))
 
     def _gather(self, refs: list) -> list:
