@@ -161,6 +161,16 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+def differences(a: Any, b: Any, path: str = "") -> list[str]:
+    """The dotted paths at which two config trees (plain data) differ; a key one side lacks counts."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for key in sorted({*a, *b}, key=str) for d in differences(a.get(key, _MISSING), b.get(key, _MISSING), f"{path}.{key}" if path else str(key))]
+    return [] if a == b else [path or "(the whole config)"]
+
+
+_MISSING = object()  # a key one side of differences() lacks
+
+
 def leaf_paths(cls: type, prefix: str = "") -> dict[str, list[str]]:
     """Map every field name in the tree to the dotted paths that end in it (for overrides)."""
     out: dict[str, list[str]] = {}

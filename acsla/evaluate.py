@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from acsla.config import ConfigError
+from acsla.config import ConfigError, differences
 from acsla.curves import STAGING, Curves, consolidate, stage
 from acsla.policies import OWN_FIELDS
 from acsla.scenario import as_recorded, with_defaults
@@ -174,16 +174,7 @@ def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None
     for section, name in [*SWEPT, *(("planners", n) for n in unused)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
-    return _differences(a, b)
-
-
-def _differences(a: Any, b: Any, path: str = "") -> list[str]:
-    if isinstance(a, dict) and isinstance(b, dict):
-        return [d for key in sorted({*a, *b}, key=str) for d in _differences(a.get(key, _MISSING), b.get(key, _MISSING), f"{path}.{key}" if path else str(key))]
-    return [] if a == b else [path or "(the whole scenario)"]
-
-
-_MISSING = object()  # a key one side lacks
+    return differences(a, b)
 
 
 def policies_on_file(path: Path) -> set[str]:

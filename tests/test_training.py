@@ -1,5 +1,6 @@
 """The learning layer: SASF acting, tiny DQN runs, checkpoints and resume, trained policies in use."""
 import copy
+import re
 import shutil
 from pathlib import Path
 
@@ -549,5 +550,19 @@ def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(t
 
 def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path, twenty_steps):
     shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
-    with pytest.raises(CheckpointError, match=r"^checkpoint: holds no demonstrations, but the config sets teacher.policy"):
+    with pytest.raises(CheckpointError, match=r"^checkpoint \S+: trained under another config \(teacher\.batch, teacher\.dagger, teacher\.policy, teacher\.pretrain_updates and 3 more differ\)"):
         train(config(tmp_path, **{"run.total_steps": 40, **TEACHER}), resume=True)
+
+
+@pytest.mark.parametrize("changes, differ", [
+    ({"net.hidden": 16}, "net.hidden"),  # was a tensordict traceback: the saved weights do not fit
+    ({"env.overrides": {"episode.k_max": 20, "fusion.mode": "exact_once"}}, "env.overrides.fusion.mode"),  # was silently continued on another scenario
+    ({"seed": 4, "dqn.lr": 1e-3}, "dqn.lr, seed"),
+])
+def test_resuming_under_a_config_that_trains_otherwise_gives_one_line(tmp_path, twenty_steps, changes, differ):
+    """--resume continues the run on file or nothing: a config that trains otherwise is refused,
+    naming its fields (what a run may change when it resumes, run.*, collector.* and env.processes,
+    is exercised by the resume tests above and across backends)."""
+    shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
+    with pytest.raises(CheckpointError, match=rf"^checkpoint \S+: trained under another config \({re.escape(differ)} differ\); resume with the run's own config"):
+        train(config(tmp_path, **{"run.total_steps": 40, **changes}), resume=True)

@@ -22,8 +22,8 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs
+from acsla.learning.checkpoint import save_checkpoint
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
 from acsla.learning.guard import TrainingDiverged, diverged
@@ -81,7 +81,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         return losses
 
     if resume:
-        state = load_checkpoint(checkpoint, algorithm="ddpg")
+        state = resumable_state(checkpoint, cfg)
         loss.load_state_dict(state["loss"])
         actor_opt.load_state_dict(state["actor_optimizer"])
         critic_opt.load_state_dict(state["critic_optimizer"])

@@ -23,8 +23,8 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs
+from acsla.learning.checkpoint import save_checkpoint
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
 from acsla.learning.guard import TrainingDiverged, diverged
@@ -79,7 +79,7 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
         return value
 
     if resume:
-        state = load_checkpoint(checkpoint, algorithm="dqn")
+        state = resumable_state(checkpoint, cfg)
         loss.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])
         experience.load_state_dict(state)

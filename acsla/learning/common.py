@@ -24,6 +24,35 @@ def make_logger(run: RunSettings, name: str, config: dict[str, Any]):
     return logger
 
 
+RESUME_MAY_CHANGE = ("run", "collector", "env.processes")  # how long and where a run goes, what it logs, where its scenarios step
+
+
+def resumable_state(checkpoint: Path, cfg) -> dict[str, Any]:
+    """The checkpoint `--resume` continues, refused if its run trained under another config
+    (scenario, network, learner, SASF, teacher, seed) than `cfg`: the continued run would be
+    neither the one on file nor a new one, and a network of other shapes failed to load as a
+    traceback. Fields the checkpoint predates count at their default."""
+    from acsla.config import differences, to_dict
+
+    state = load_checkpoint(checkpoint, algorithm=type(cfg).__name__.removesuffix("Config").lower())
+    current, recorded = to_dict(cfg), state.get("config")
+    if isinstance(recorded, dict):
+        differ = [d for d in differences(_on(recorded, current, to_dict(type(cfg)())), current) if not any(d == f or d.startswith(f"{f}.") for f in RESUME_MAY_CHANGE)]
+        if differ:
+            shown = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
+            raise CheckpointError(f"checkpoint {checkpoint}: trained under another config ({shown} differ); resume with the run's own config, or train into another run.out")
+    return state
+
+
+def _on(recorded: Any, current: Any, defaults: Any) -> Any:
+    """`recorded` on the config sections' fields: a field it lacks at its default, a field it
+    alone has (a retired one) dropped. Free mappings (env.overrides) are compared whole."""
+    section = isinstance(defaults, dict) and defaults and isinstance(current, dict) and set(current) <= set(defaults)
+    if not (section and isinstance(recorded, dict)):
+        return recorded
+    return {k: _on(recorded.get(k, defaults[k]), v, defaults[k]) for k, v in current.items()}
+
+
 class MetricsWindow:
     """Per-step figures averaged over `run.log_every` steps, then written to the logger: every
     reward term of the learner, the team entropy, the losses, and the caller's extras."""
