@@ -107,12 +107,20 @@ def cmd_curves(args: argparse.Namespace) -> int:
     labels = args.label or [Path(r).name for r in args.runs]
     if len(labels) != len(args.runs):
         raise ConfigError("--label", f"one per run: {len(args.runs)} runs, {len(labels)} labels")
+    if len(set(labels)) < len(labels):  # one legend entry per label: a repeated one drew one run only
+        if args.label:
+            raise ConfigError("--label", f"one label per run, each different: got {' '.join(labels)}")
+        labels = list(args.runs)  # runs/a/dqn and runs/b/dqn: their paths tell them apart
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise ConfigError("--out", f"a .png file, got {args.out}")
     try:
         runs = {label: run_scalars(run) for label, run in zip(labels, args.runs)}
     except ValueError as err:
         raise ConfigError("curves", str(err)) from None
-    training_curves(runs, Path(args.out))
-    print(f"wrote {args.out}: the periodic evaluations of {len(runs)} run(s) against their baselines")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    training_curves(runs, out)
+    print(f"wrote {out}: the periodic evaluations of {len(runs)} run(s) against their baselines")
     return 0
 
 
@@ -205,7 +213,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import time
 
     from acsla import cluster
-    from acsla.evaluate import evaluate, report
+    from acsla.evaluate import check_distinct, evaluate, report
     from acsla.folder_lock import hold
     from acsla.policies import PLANNERS
 
@@ -213,6 +221,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     # The scenario's own team size and target count stand unless an option names others
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
+    check_distinct(policy=args.policy, targets=targets, num_auvs=num_auvs)
     for name in args.policy:
         _check_policy(name, PLANNERS, scenario)
     for n in num_auvs:  # validate every configuration before any work starts
@@ -256,8 +265,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from acsla.folder_lock import hold
     from acsla.learning.config import DQNConfig, load_config
 
+    from acsla.evaluate import check_distinct
+    from acsla.scenario import load_scenario
+
     out = Path(args.out)
     cfg = load_config(DQNConfig, paths.TRAIN / "demo.yaml", {"run.out": str(out / "train"), **dict(parse_assignment(a) for a in args.assignments)})
+    # The evaluation's options checked before the training, not minutes after it
+    for option, value in (("--episodes", args.episodes), ("--workers", args.workers), ("--video-steps", args.video_steps)):
+        if value < 1:
+            raise ConfigError(option, f"must be >= 1, got {value}")
+    check_distinct(targets=args.targets or [])
+    scenario = load_scenario(cfg.env.scenario, cfg.env.overrides)
+    for t in args.targets or []:
+        load_scenario(scenario, {"targets.count": t})
     with contextlib.ExitStack() as held:  # the demo's folder, its run folder and its evaluation folder
         for folder, option in ((out, "--out"), (Path(cfg.run.out), "run.out"), (out / "eval", "--out")):
             held.enter_context(hold(folder, option))
@@ -313,7 +333,7 @@ def make_parser() -> argparse.ArgumentParser:
     render.add_argument("--frames-per-step", type=int, default=2, help="frames per decision step (default: 2)")
     render.add_argument("--camera", default="oblique", help="top, oblique or chase (default: oblique)")
     render.add_argument("--chase-auv", type=int, default=0, help="which AUV the chase camera follows")
-    render.add_argument("--policy", default="waypoints", help="who flies: random, lawnmower, coverage, greedy, or waypoints (the scenario's mission; default)")
+    render.add_argument("--policy", default="waypoints", help="who flies: random, lawnmower, coverage, greedy, lookahead, a checkpoint .pt, or waypoints (the scenario's mission; default)")
     render.add_argument("--route", action="append", type=_parse_route, metavar="'x,y x,y ...'", help="with --policy waypoints: once for all AUVs, or once per AUV")
     render.add_argument("--no-map", action="store_true", help="do not draw the team-map panel")
     render.add_argument("--snapshot", default=None, help="also save the last frame as a PNG")
@@ -324,7 +344,7 @@ def make_parser() -> argparse.ArgumentParser:
 
     evaluate = sub.add_parser("evaluate", help="run seeded episodes and report the paper's Table 1, entropy curves and maps")
     _scenario_args(evaluate)
-    evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="baselines to evaluate")
+    evaluate.add_argument("--policy", nargs="+", default=["random", "lawnmower", "coverage", "greedy"], help="planners (random, lawnmower, coverage, greedy, lookahead) or checkpoint .pt files to evaluate, each once")
     evaluate.add_argument("--targets", nargs="+", type=int, default=None, help="target counts (default: the scenario's targets.count; 2 3 4 gives Table 1)")
     evaluate.add_argument("--num-auvs", nargs="+", type=int, default=None, help="team sizes (default: the scenario's team.num_auvs; 3 4 5 6 7 gives Fig. 7)")
     evaluate.add_argument("--episodes", type=int, default=500, help="episodes per configuration (default: 500)")

@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from acsla.config import ConfigError
+from acsla.config import ConfigError, differences
 from acsla.curves import STAGING, Curves, consolidate, stage
 from acsla.policies import OWN_FIELDS
 from acsla.scenario import as_recorded, with_defaults
@@ -77,6 +77,15 @@ def _worker_init() -> None:
         torch.set_num_threads(1)
     except ImportError:  # torch is a dependency, but evaluation does not need it
         pass
+
+
+def check_distinct(**lists: list) -> None:
+    """Refuse a value listed twice in --policy, --targets or --num-auvs: its jobs would share one
+    key, so both would run and write rows, and the cell would count its episodes twice."""
+    for option, values in lists.items():
+        twice = sorted({str(v) for v in values if values.count(v) > 1})
+        if twice:
+            raise ConfigError(f"--{option.replace('_', '-')}", f"listed more than once: {', '.join(twice)}")
 
 
 def play(env, policy, seed: int, on_step: Callable[[], None] | None = None) -> dict[str, float]:
@@ -154,12 +163,18 @@ def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[i
 def same_setup(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> bool:
     """Two recorded scenarios equal but for the swept fields, whose values every row carries, and,
     given the policies `ran` that a folder's rows hold, the fields of planners that never ran there."""
+    return not setup_differences(a, b, ran)
+
+
+def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> list[str]:
+    """The dotted fields in which two recorded scenarios differ, as same_setup compares them (so
+    that a refused resume can name them)."""
     a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
     unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
     for section, name in [*SWEPT, *(("planners", n) for n in unused)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
-    return a == b
+    return differences(a, b)
 
 
 def policies_on_file(path: Path) -> set[str]:
@@ -210,13 +225,16 @@ def evaluate(
     this call shuts down."""
     from tqdm import tqdm
 
+    check_distinct(policy=policies, targets=targets, num_auvs=num_auvs)
     out.mkdir(parents=True, exist_ok=True)
     # Resuming is only meaningful with the same scenario: refuse to mix results.
     data = scenario.to_dict()
     stamp = out / "scenario.json"
     csv_path = out / "episodes.csv"
-    if stamp.exists() and not same_setup(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets), policies_on_file(csv_path)):
-        raise ConfigError("--out", f"{out} holds results of a different scenario (see {stamp}); use another folder")
+    differ = setup_differences(json.loads(stamp.read_text()), recorded_scenario(data, num_auvs, targets), policies_on_file(csv_path)) if stamp.exists() else []
+    if differ:
+        shown = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
+        raise ConfigError("--out", f"{out} holds results of a different scenario ({shown} differ; see {stamp}); use another folder")
     (out / STAGING).mkdir(exist_ok=True)
     _drop_torn_row(csv_path)
     on_file = read_rows(csv_path)

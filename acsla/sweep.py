@@ -230,6 +230,7 @@ def _json(data: Any) -> Any:
 
 def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
     from acsla.cli import _check_policy
+    from acsla.evaluate import check_distinct
     from acsla.policies import PLANNERS
     from acsla.searchers import is_checkpoint
 
@@ -240,7 +241,26 @@ def _evaluate_context(spec: GridFile, path: Path) -> dict[str, Any]:
         except ConfigError as err:
             raise ConfigError("evaluate.policies", err.rule) from None
         policies.append(str(Path(name).resolve()) if is_checkpoint(name) else name)  # workers may run elsewhere
+    try:  # a policy twice would share its rows' key (and the summary's one entry per policy)
+        check_distinct(policy=policies)
+    except ConfigError as err:
+        raise ConfigError("evaluate.policies", err.rule) from None
     return {"scenario": _beside(path, spec.scenario or "paper"), "policies": policies}
+
+
+def _check_flyable(policies: list[str], scenario) -> None:
+    """Each checkpoint among `policies` can fly this cell's scenario (its θ_max, its shapes): else
+    the cell's worker raised the policy's ValueError as a traceback once the sweep was under way."""
+    from acsla.cli import _check_policy
+    from acsla.policies import PLANNERS
+    from acsla.searchers import is_checkpoint
+
+    for name in policies:
+        if is_checkpoint(name):
+            try:
+                _check_policy(name, PLANNERS, scenario)
+            except ConfigError as err:
+                raise ConfigError("evaluate.policies", err.rule) from None
 
 
 def _evaluate_job(spec: GridFile, context: dict[str, Any], name: str, scenario_fields: dict[str, Any], training: dict[str, Any]) -> CellJob:
@@ -248,6 +268,7 @@ def _evaluate_job(spec: GridFile, context: dict[str, Any], name: str, scenario_f
     from acsla.scenario import load_scenario
 
     scenario = load_scenario(context["scenario"], {**spec.overrides, **scenario_fields})
+    _check_flyable(context["policies"], scenario)
     seed = scenario.seed if spec.evaluate.seed is None else spec.evaluate.seed
     data = scenario.to_dict()
     run = {"run": "evaluate", "scenario": recorded_scenario(data, [scenario.team.num_auvs], [scenario.targets.count]), "policies": spec.evaluate.policies, "episodes": spec.evaluate.episodes, "seed": seed}

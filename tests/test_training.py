@@ -1,5 +1,6 @@
 """The learning layer: SASF acting, tiny DQN runs, checkpoints and resume, trained policies in use."""
 import copy
+import re
 import shutil
 from pathlib import Path
 
@@ -338,6 +339,24 @@ def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
         assert (out / name).stat().st_size > 0
 
 
+@pytest.mark.parametrize("option, value, message", [
+    ("--workers", "0", "--workers: must be >= 1, got 0"),
+    ("--episodes", "0", "--episodes: must be >= 1, got 0"),
+    ("--targets", "3 3", "--targets: listed more than once: 3"),
+    ("--targets", "700", "targets.count: more targets (700) than cells (625)"),
+])
+def test_demo_refuses_bad_evaluation_options_before_it_trains(tmp_path, capsys, option, value, message):
+    """The evaluation's options were first used after the training (minutes in), as a traceback
+    from the process pool (--workers 0) or a ConfigError then."""
+    out = tmp_path / "demo"
+    tiny = ["run.total_steps=2", "dqn.warmup=64", "dqn.buffer=500", "run.eval_every=1000", "teacher.steps=1", "teacher.pretrain_updates=1", "env.num_envs=1", "env.processes=1",
+            'env.overrides={"episode.k_max": 3}', "--video-steps", "1", "--no-progress"]
+    assert main(["demo", "--out", str(out), *tiny, option, *value.split()]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"acsla: error: {message}") and "\n" not in err
+    assert not (out / "train").exists()
+
+
 def test_ddpg_pretraining_clones_the_teachers_turns(tmp_path):
     """DDPG from demonstrations: pretraining on the greedy planner's turns (small scenario)
     narrows the actor's mean gap to them by 15% at least. Measured: 16.2° before, 11.8° after
@@ -380,6 +399,8 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"teacher.weight_end": -0.5, "teacher.weight_steps": 10}, "teacher.weight_end: must be >= 0"),
     ({"teacher.weight_end": 0.5}, "teacher.weight_steps: must be >= 1 when weight_end is set"),
     ({"env.threads": 2}, "env.threads: no longer a setting: use env.processes"),
+    ({"threads": 2}, "env.threads: no longer a setting: use env.processes"),  # by its name alone, as key=value takes any unique field
+    ({"nosuch": 2}, "nosuch: unknown override (not a field of the config)"),
 ])
 def test_bad_training_config_gives_one_line(changes, message):
     from acsla import paths
@@ -529,5 +550,19 @@ def test_training_curves_draw_a_run_with_best_search_time_beside_the_baselines(t
 
 def test_resuming_a_run_without_demonstrations_under_a_teacher_config_gives_one_line(tmp_path, twenty_steps):
     shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
-    with pytest.raises(CheckpointError, match=r"^checkpoint: holds no demonstrations, but the config sets teacher.policy"):
+    with pytest.raises(CheckpointError, match=r"^checkpoint \S+: trained under another config \(teacher\.batch, teacher\.dagger, teacher\.policy, teacher\.pretrain_updates and 3 more differ\)"):
         train(config(tmp_path, **{"run.total_steps": 40, **TEACHER}), resume=True)
+
+
+@pytest.mark.parametrize("changes, differ", [
+    ({"net.hidden": 16}, "net.hidden"),  # was a tensordict traceback: the saved weights do not fit
+    ({"env.overrides": {"episode.k_max": 20, "fusion.mode": "exact_once"}}, "env.overrides.fusion.mode"),  # was silently continued on another scenario
+    ({"seed": 4, "dqn.lr": 1e-3}, "dqn.lr, seed"),
+])
+def test_resuming_under_a_config_that_trains_otherwise_gives_one_line(tmp_path, twenty_steps, changes, differ):
+    """--resume continues the run on file or nothing: a config that trains otherwise is refused,
+    naming its fields (what a run may change when it resumes, run.*, collector.* and env.processes,
+    is exercised by the resume tests above and across backends)."""
+    shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
+    with pytest.raises(CheckpointError, match=rf"^checkpoint \S+: trained under another config \({re.escape(differ)} differ\); resume with the run's own config"):
+        train(config(tmp_path, **{"run.total_steps": 40, **changes}), resume=True)
