@@ -317,7 +317,8 @@ def _train_job(spec: GridFile, context: dict[str, Any], name: str, scenario_fiel
 # --- one cell, in a worker -------------------------------------------------------------------
 def run_cell(job: CellJob, folder: str, token: str) -> dict[str, Any]:
     """Run (or resume) one cell in `folder`; returns what it ran. A ConfigError comes back as
-    {"error": [field, rule]} (its own pickling loses the rule)."""
+    {"error": [field, rule]}, which the driver raises as its own one-line error (a Ray worker's
+    exception would reach it wrapped in Ray's traceback)."""
     from acsla import evaluate as ev
     from acsla.folder_lock import hold
     from acsla.scenario import Scenario
