@@ -319,6 +319,34 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
     assert turns.shape == (4,) and np.abs(turns).max() <= policy.max_turn
 
 
+def test_delayed_actor_holds_the_pretrained_weights_then_learns_and_resumes_identically(tmp_path):
+    """ddpg.actor_delay: through RL step 20 only the critic learns (its updates start at the
+    warmup, about step 11), the actor and its optimiser stay as pretraining left them; from step
+    21 the actor moves; a run killed at step 20 resumes to the same actor. actor_every: the actor
+    learns on every k-th update only."""
+    teacher = {**DDPG_TEACHER, "weight_end": None, "weight_steps": 0}
+    run = {"run.checkpoint_every": 10, "ddpg.actor_delay": 21}
+    whole = ddpg_run(tmp_path / "whole", 30, keep=True, teacher=teacher, **run)
+    at = {step: load_checkpoint(whole.with_name(f"checkpoint-{step}.pt")) for step in (0, 10, 20, 30)}
+    assert at[20]["updates"] > at[10]["updates"]  # the critic updates during the delay
+    critic = [k for k in at[0]["loss"] if k.startswith("value_network_params")]
+    assert any(not torch.equal(at[0]["loss"][k], at[20]["loss"][k]) for k in critic)
+    for step in (10, 20):
+        for key in at[0]["actor"]:
+            assert torch.equal(at[0]["actor"][key], at[step]["actor"][key]), (step, key)
+        assert at[step]["actor_optimizer"]["state"].keys() == at[0]["actor_optimizer"]["state"].keys()
+        assert all(torch.equal(a["exp_avg"], b["exp_avg"]) for a, b in zip(at[0]["actor_optimizer"]["state"].values(), at[step]["actor_optimizer"]["state"].values()))
+    assert any(not torch.equal(at[20]["actor"][k], at[30]["actor"][k]) for k in at[20]["actor"])
+    split = ddpg_run(killed_at(tmp_path / "whole", 20, tmp_path / "split"), 30, resume=True, teacher=teacher, **run)
+    b = load_checkpoint(split)
+    for key in at[30]["actor"]:
+        assert torch.equal(at[30]["actor"][key], b["actor"][key]), key
+    from acsla.learning.config import DDPGSettings
+
+    every = DDPGSettings(actor_delay=5, actor_every=3)
+    assert [every.actor_learns(step, u) for step, u in [(4, 0), (5, 0), (5, 1), (5, 2), (6, 3)]] == [False, True, False, False, True]
+
+
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
     """The README's main job end to end, shrunk: 60-step episodes (the demo's other scenario
     changes kept), 30 training steps and a replay of 500 (the demo's 40,000 make a 1.3 GB checkpoint)."""
@@ -391,13 +419,17 @@ def test_bad_training_config_gives_one_line(changes, message):
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
-def test_bad_ddpg_penalty_gives_one_line():
+def test_bad_ddpg_settings_give_one_line():
     from acsla import paths
     from acsla.config import ConfigError
     from acsla.learning.config import DDPGConfig, load_config
 
     with pytest.raises(ConfigError, match=r"^ddpg.saturation_penalty: must be >= 0"):
         load_config(DDPGConfig, paths.ROOT / "train" / "ddpg.yaml", {"ddpg.saturation_penalty": -0.1})
+    with pytest.raises(ConfigError, match=r"^ddpg.actor_delay: must be >= 0"):
+        load_config(DDPGConfig, paths.ROOT / "train" / "ddpg.yaml", {"ddpg.actor_delay": -1})
+    with pytest.raises(ConfigError, match=r"^ddpg.actor_every: must be > 0"):
+        load_config(DDPGConfig, paths.ROOT / "train" / "ddpg.yaml", {"ddpg.actor_every": 0})
 
 
 def small_search(policy, scenario, steps: int) -> dict[str, float]:

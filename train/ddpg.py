@@ -71,10 +71,12 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
     def update(batch, shown=None) -> dict[str, torch.Tensor]:
         """One gradient step for actor and critic on the replayed batch and the teacher's `shown`
         batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
-        (no replayed batch) the actor only clones: its critic has not learned anything yet."""
+        (no replayed batch) the actor only clones: its critic has not learned anything yet. In RL
+        the actor sits out the first ddpg.actor_delay steps and all but every ddpg.actor_every-th
+        update."""
         nonlocal updates
         try:
-            losses = gradient_step(batch, shown, teacher.weight_at(step))
+            losses = gradient_step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
         except TrainingDiverged as err:
             raise diverged(err, step, updates, checkpoint) from None
         updates += 1

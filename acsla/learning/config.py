@@ -231,17 +231,30 @@ class DDPGSettings:
     # the actor into tanh's flat ends, where it turns at θ_max for ever (measured: every AUV
     # circling after 5,000 steps).
     saturation_penalty: float = 0.0
+    # Beyond the paper (0 and 1: the paper's DDPG). RL env steps during which only the critic
+    # learns, the actor holding what pretraining left (a critic fitted to the teacher's
+    # demonstrations alone is not yet one to follow); then one actor update per `actor_every`
+    # critic updates (TD3's delayed policy update; the targets still follow every update).
+    actor_delay: int = 0
+    actor_every: int = 1
 
     def check(self, prefix: str) -> None:
+        if self.actor_delay < 0:
+            raise ConfigError(f"{prefix}.actor_delay", f"must be >= 0 (RL env steps before the actor's first update), got {self.actor_delay}")
         if self.saturation_penalty < 0:
             raise ConfigError(f"{prefix}.saturation_penalty", f"must be >= 0, got {self.saturation_penalty}")
-        _positive(prefix, actor_lr=self.actor_lr, critic_lr=self.critic_lr, buffer=self.buffer, batch=self.batch, tau=self.tau, noise_steps=self.noise_steps, updates_per_step=self.updates_per_step, n_step=self.n_step)
+        _positive(prefix, actor_lr=self.actor_lr, critic_lr=self.critic_lr, buffer=self.buffer, batch=self.batch, tau=self.tau, noise_steps=self.noise_steps, updates_per_step=self.updates_per_step, n_step=self.n_step, actor_every=self.actor_every)
         if not 0 < self.gamma <= 1 or not 0 < self.tau <= 1:
             raise ConfigError(f"{prefix}.gamma" if not 0 < self.gamma <= 1 else f"{prefix}.tau", "must be in (0, 1]")
         if self.noise_start < 0 or self.noise_end < 0:
             raise ConfigError(f"{prefix}.noise_start", "noise scales must be >= 0")
         if self.warmup < self.batch:
             raise ConfigError(f"{prefix}.warmup", f"must be >= batch ({self.batch}), got {self.warmup}")
+
+    def actor_learns(self, step: int, updates: int) -> bool:
+        """Whether the RL update after env step `step`, the run's `updates`-th, moves the actor: a
+        function of the two counters a checkpoint keeps, so a resumed run skips the same updates."""
+        return step >= self.actor_delay and updates % self.actor_every == 0
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,10 @@ class GradientStep:
     and weights: DDPGLoss.loss_actor runs the critic's encoder over them again, for the same
     value). One backward for all; gradients clipped to norm 10 for actor and critic apart (a
     large critic gradient must not shrink the actor's), then the soft target update. A non-finite
-    loss or a critic |Q| beyond `max_abs_q` raises TrainingDiverged before any weight moves."""
+    loss or a critic |Q| beyond `max_abs_q` raises TrainingDiverged before any weight moves.
+    With `train_actor` False (ddpg.actor_delay, ddpg.actor_every) only the critic learns: the
+    actor's terms are left out and its optimiser does not step (Adam's momentum alone would move
+    it), and loss_actor is still reported, from an actor pass without gradients."""
 
     def __init__(self, loss: DDPGLoss, target: SoftUpdate, actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, actor: Actor, critic: Critic, cfg: DDPGSettings, teacher: TeacherSettings, max_abs_q: float = float("inf")):
         self.loss, self.target, self.optimizers, self.actor, self.critic = loss, target, (actor_opt, critic_opt), actor, critic
@@ -60,33 +63,40 @@ class GradientStep:
         head = {name: p.detach() for name, p in self.critic.head.named_parameters()}
         return -torch.func.functional_call(self.critic.head, head, (torch.cat([features.detach(), action], dim=-1),)).squeeze(-1).mean()
 
-    def __call__(self, batch, shown, weight: float) -> dict[str, torch.Tensor]:
+    def __call__(self, batch, shown, weight: float, train_actor: bool = True) -> dict[str, torch.Tensor]:
         parts = [b for b in (batch, shown) if b is not None]
         both = joined(parts)
         loss_value, values = self.loss.loss_value(both)
         features = self.features.take()
-        pre = self.actor.pre_activation(**agent_observations(both, ("observation",)))
+        with torch.set_grad_enabled(train_actor):
+            pre = self.actor.pre_activation(**agent_observations(both, ("observation",)))
         total, out = loss_value, {"loss_value": loss_value.detach()}
         if batch is not None:
             loss_actor = self.actor_loss(features, torch.tanh(pre))
-            total = total + loss_actor
+            total = total + loss_actor if train_actor else total
             out["loss_actor"] = loss_actor.detach()
-        if self.saturation_penalty > 0:
-            total = total + self.saturation_penalty * pre.pow(2).mean()
+        if train_actor:
+            total = total + self.actor_terms(parts, pre, weight)
+        check_update(total, values["pred_value"], self.max_abs_q)
+        stepping = self.optimizers if train_actor else self.optimizers[1:]
+        for opt in self.optimizers:
+            opt.zero_grad()
+        total.backward()
+        for opt in stepping:
+            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
+        for opt in stepping:
+            opt.step()
+        self.target.step()
+        return {"loss": total.detach(), **out}
+
+    def actor_terms(self, parts: list, pre: torch.Tensor, weight: float) -> torch.Tensor | float:
+        """The actor's terms besides -Q: the saturation penalty and the weighted cloning term."""
+        total = self.saturation_penalty * pre.pow(2).mean() if self.saturation_penalty > 0 else 0.0
         labelled = labelled_rows(parts) if weight > 0 else None
         if labelled is not None:
             rows, expert = labelled
             total = total + weight * cloning_loss(torch.tanh(pre[rows]), expert)
-        check_update(total, values["pred_value"], self.max_abs_q)
-        for opt in self.optimizers:
-            opt.zero_grad()
-        total.backward()
-        for opt in self.optimizers:
-            torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], 10.0)
-        for opt in self.optimizers:
-            opt.step()
-        self.target.step()
-        return {"loss": total.detach(), **out}
+        return total
 
 
 def noise_at(step: int, cfg: DDPGSettings) -> float:
