@@ -347,6 +347,33 @@ def test_delayed_actor_holds_the_pretrained_weights_then_learns_and_resumes_iden
     assert [every.actor_learns(step, u) for step, u in [(4, 0), (5, 0), (5, 1), (5, 2), (6, 3)]] == [False, True, False, False, True]
 
 
+def test_critic_probe_picks_the_critics_best_turn_near_the_actors(tmp_path):
+    """train/critic_probe.py on a tiny run's checkpoint: the critic loads from the training state,
+    its pick is within the candidates' width of the actor's turn and scores at least every
+    candidate (the actor's own turn among them), an episode flies with it, and returns discount to the end."""
+    import runpy
+
+    from acsla import paths
+    from acsla.task import make_env
+
+    probe = runpy.run_path(str(paths.TRAIN / "critic_probe.py"))
+    actor, critic, state = probe["networks"](ddpg_run(tmp_path, 20))
+    env = make_env("paper", **{"episode.k_max": 20})
+    env.task.reseed(0)
+    obs = probe["observations"](env.reset().observation)
+    offsets = torch.linspace(-0.15, 0.15, 7)
+    picked = probe["critic_turns"](actor, critic, obs, offsets)
+    with torch.no_grad():
+        own = actor(**obs)[:, 0]
+        assert ((picked - own).abs() <= 0.15 + 1e-6).all()
+        best = critic(**obs, action=picked[:, None])
+        for offset in offsets:  # the actor's own turn among them
+            assert (best >= critic(**obs, action=(own + offset).clamp(-1, 1)[:, None]) - 1e-6).all()
+    steps, accuracy, seen, rewards = probe["episode"](env, actor, float(state["max_turn"]), 0, critic, offsets)
+    assert steps <= 20 and len(seen) == len(rewards) and rewards.shape[1] == 4
+    assert np.allclose(probe["returns"](np.ones((3, 2)), 0.5), [[1.75, 1.75], [1.5, 1.5], [1.0, 1.0]])
+
+
 def test_demo_main_job_trains_evaluates_and_renders(tmp_path, capsys):
     """The README's main job end to end, shrunk: 60-step episodes (the demo's other scenario
     changes kept), 30 training steps and a replay of 500 (the demo's 40,000 make a 1.3 GB checkpoint)."""

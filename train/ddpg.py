@@ -12,6 +12,8 @@ With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py) a baseli
 demonstrations come first, as in train/dqn.py: the critic learns their values while the actor
 clones the planner's turns (squared gap, weight `teacher.weight`), then RL keeps the cloning term
 on `teacher.batch` demonstrations per update, and with `teacher.dagger` on every replayed state.
+`ddpg.actor_delay` and `ddpg.actor_every` (beyond the paper) hold the actor while the critic
+learns: for the first RL steps, then on all but every k-th update.
 """
 from __future__ import annotations
 
