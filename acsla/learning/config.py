@@ -232,9 +232,10 @@ class DDPGSettings:
     # circling after 5,000 steps).
     saturation_penalty: float = 0.0
     # Beyond the paper (0 and 1: the paper's DDPG). RL env steps during which only the critic
-    # learns, the actor holding what pretraining left (a critic fitted to the teacher's
-    # demonstrations alone is not yet one to follow); then one actor update per `actor_every`
-    # critic updates (TD3's delayed policy update; the targets still follow every update).
+    # learns, the actor holding what pretraining left (so that it follows a critic fitted to its
+    # own behaviour, not to the demonstrations alone; 1,500 steps gained nothing measurable,
+    # docs/learning.md); then one actor update per `actor_every` critic updates (TD3's delayed
+    # policy update; the targets still follow every update).
     actor_delay: int = 0
     actor_every: int = 1
 
