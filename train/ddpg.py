@@ -12,6 +12,8 @@ With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py) a baseli
 demonstrations come first, as in train/dqn.py: the critic learns their values while the actor
 clones the planner's turns (squared gap, weight `teacher.weight`), then RL keeps the cloning term
 on `teacher.batch` demonstrations per update, and with `teacher.dagger` on every replayed state.
+`ddpg.actor_delay` and `ddpg.actor_every` (beyond the paper) hold the actor while the critic
+learns: for the first RL steps, then on all but every k-th update.
 """
 from __future__ import annotations
 
@@ -71,10 +73,12 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
     def update(batch, shown=None) -> dict[str, torch.Tensor]:
         """One gradient step for actor and critic on the replayed batch and the teacher's `shown`
         batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
-        (no replayed batch) the actor only clones: its critic has not learned anything yet."""
+        (no replayed batch) the actor only clones: its critic has not learned anything yet. In RL
+        the actor sits out the first ddpg.actor_delay steps and all but every ddpg.actor_every-th
+        update."""
         nonlocal updates
         try:
-            losses = gradient_step(batch, shown, teacher.weight_at(step))
+            losses = gradient_step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
         except TrainingDiverged as err:
             raise diverged(err, step, updates, checkpoint) from None
         updates += 1
