@@ -2,11 +2,13 @@
 (docs/generalisation.md).
 
     python train/generalisation.py --out docs/results/generalisation [--episodes 20] [--workers 1]   # from the checkout
+    python train/generalisation.py --out docs/results/generalisation_consensus --fusion consensus \
+        --policy docs/models/acsla_ddpg_lookahead_critic.pt greedy lawnmower --set episode.k_max=4000
 
 The policies were trained on the paper's terrain, a 25 m region of 1 m cells and 4 AUVs
-(exact-once sharing). Each cell below changes one of the three, or all three at once, and is one
+(exact-once sharing by default; `--fusion consensus` for a policy trained under consensus). Each cell below changes one of the three, or all three at once, and is one
 `acsla evaluate` run (the command is printed before it starts; a rerun skips finished cells and
-resumes an unfinished one). All cells share exact-once sharing, 3 targets, k_max 2000 (a 60 m
+resumes an unfinished one). All cells share the fusion mode (exact-once unless `--fusion`), 3 targets, k_max 2000 (`--set` overrides any setting) (a 60 m
 region takes greedy ~1,000 steps with 4 AUVs) and the team started around (8, 8) m, without the
 all-within-R_c rule (16 AUVs cannot all start within 8 m of each other at 2.5 m spacing). Each folder keeps its
 episodes.csv, tables and scenario.json; its plots and curves are removed (they would make the
@@ -40,35 +42,35 @@ SETTINGS = {"fusion.mode": "exact_once", "episode.k_max": "2000", "team.start.ce
 PRUNED = ("curves.npz", "entropy.png", "entropy_by_team_size.png", "final_map.png")
 
 
-def command(folder: str, scenario: str, region: int, teams: list[int], out: Path, episodes: int, workers: int) -> list[str]:
-    """The `acsla evaluate` arguments of one cell."""
-    sets = {**SETTINGS, **TERRAIN_SETTINGS.get(scenario, {}), "region.size": f"[{region}, {region}]", "region.cells": f"[{region}, {region}]"}
+def command(folder: str, scenario: str, region: int, teams: list[int], out: Path, episodes: int, workers: int, policies: list[str] = POLICIES, settings: dict[str, str] | None = None) -> list[str]:
+    """The `acsla evaluate` arguments of one cell (`settings` override SETTINGS, the cell's own win)."""
+    sets = {**SETTINGS, **(settings or {}), **TERRAIN_SETTINGS.get(scenario, {}), "region.size": f"[{region}, {region}]", "region.cells": f"[{region}, {region}]"}
     return [
-        "evaluate", "--scenario", scenario, "--policy", *POLICIES, "--num-auvs", *map(str, teams), "--targets", "3",
+        "evaluate", "--scenario", scenario, "--policy", *policies, "--num-auvs", *map(str, teams), "--targets", "3",
         "--episodes", str(episodes), "--seed", "0", "--workers", str(workers), "--no-progress", "--out", str(out / folder),
         *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")],
     ]
 
 
-def summary(out: Path) -> str:
+def summary(out: Path, policies: list[str] = POLICIES) -> str:
     """One row per (cell, team size): mean search time ± s.e. per policy (accuracy and k_max hits
     where they are not 100% and 0), and the first policy's time minus greedy's, paired on seeds."""
     from acsla.evaluate import mean_se, policy_labels, read_rows
 
-    labels = policy_labels(POLICIES)
-    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired |", "|" + "---|" * (5 + len(POLICIES))]
+    labels = policy_labels(policies)
+    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired |", "|" + "---|" * (5 + len(policies))]
     for folder, scenario, region, teams in CELLS:
         rows = read_rows(out / folder / "episodes.csv")
         for n in teams:
-            times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in POLICIES}
+            times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in policies}
             cells = []
-            for p in POLICIES:
+            for p in policies:
                 ours = [r for r in rows if r["num_auvs"] == n and r["policy"] == p]
                 mean, se = mean_se([r["search_time"] for r in ours])
                 accuracy, hits = mean_se([r["accuracy"] for r in ours])[0], sum(r["hit_k_max"] for r in ours)
                 notes = ([f"{100 * accuracy:.1f}%"] if accuracy < 1 else []) + ([f"{hits:.0f} at k_max"] if hits else [])
                 cells.append(f"{mean:.0f} ± {se:.0f}" + (f" ({', '.join(notes)})" if notes else "") if ours else "–")
-            first, greedy = times[POLICIES[0]], times["greedy"]
+            first, greedy = times[policies[0]], times["greedy"]
             diff, diff_se = mean_se([first[k] - greedy[k] for k in first.keys() & greedy.keys()])
             shown = "/".join(str(c) for c in sorted({len(t) for t in times.values()}))
             lines.append(f"| {TERRAIN[scenario]} | {region} m | {n} | {shown} | " + " | ".join(cells) + (f" | {diff:+.0f} ± {diff_se:.0f} |" if diff == diff else " | – |"))
@@ -84,22 +86,39 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
+    parser.add_argument("--policy", nargs="+", default=POLICIES, help="policies to fly (the first is paired against greedy, which must be listed)")
+    parser.add_argument("--fusion", choices=("exact_once", "consensus"), default="exact_once", help="fusion mode of every cell")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a scenario setting for every cell (after the defaults above)")
     args = parser.parse_args()
+    if "greedy" not in args.policy:
+        parser.error("--policy: greedy must be among the policies (the last column pairs the first against it)")
+    if len(set(args.policy)) != len(args.policy):
+        parser.error("--policy: a policy is listed twice")
+    cells = {c[0] for c in CELLS}
+    unknown = sorted(set(args.only or []) - cells)
+    if unknown:
+        parser.error(f"--only: no cell {', '.join(unknown)} (cells: {', '.join(c[0] for c in CELLS)})")
+    settings = {"fusion.mode": args.fusion}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            parser.error(f"--set: expected KEY=VALUE, got {item!r}")
+        settings[key] = value
     out = Path(args.out)
     for folder, scenario, region, teams in CELLS:
         if args.only is not None and folder not in args.only:
             continue
-        argv = command(folder, scenario, region, teams, out, args.episodes, args.workers)
+        argv = command(folder, scenario, region, teams, out, args.episodes, args.workers, args.policy, settings)
         print("acsla " + shlex.join(argv), flush=True)
-        if len(read_rows(out / folder / "episodes.csv")) >= args.episodes * len(POLICIES) * len(teams):
+        if len(read_rows(out / folder / "episodes.csv")) >= args.episodes * len(args.policy) * len(teams):
             continue  # finished (and pruned: a rerun of `acsla evaluate` would find no curves to plot)
         code = acsla(argv)
         for name in PRUNED:
             (out / folder / name).unlink(missing_ok=True)
         if code:
             raise SystemExit(code)
-    (out / "table.md").write_text(summary(out) + "\n")
-    print(summary(out))
+    (out / "table.md").write_text(summary(out, args.policy) + "\n")
+    print(summary(out, args.policy))
 
 
 if __name__ == "__main__":
