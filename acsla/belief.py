@@ -75,6 +75,13 @@ def scan_increments(scan: SonarScan, num_auvs: int, num_cells: int) -> tuple[np.
     return q, observed.reshape(num_auvs, num_cells)
 
 
+def undeclared(P: np.ndarray, p_minus: float, p_plus: float) -> np.ndarray:
+    """Cells not declared yet. SPEC §2 declares a target at P > P⁺ and empty at P < P⁻, so a cell
+    exactly on a threshold is still open: the episode's end, the planners and the observation all
+    use this one rule."""
+    return (P >= p_minus) & (P <= p_plus)
+
+
 def entropy(P: np.ndarray) -> np.ndarray:
     """Binary entropy per cell (nats); 0 at P = 0 or 1."""
     P = np.asarray(P, dtype=float)

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from acsla.belief import CellwiseCache, entropy
+from acsla.belief import CellwiseCache, entropy, undeclared
 
 
 def team_map(P: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -20,7 +20,7 @@ def team_entropy(P_bar: np.ndarray) -> float:
 
 
 def all_decided(P_bar: np.ndarray, p_plus: float, p_minus: float) -> bool:
-    return bool(((P_bar > p_plus) | (P_bar < p_minus)).all())
+    return not undeclared(P_bar, p_minus, p_plus).any()
 
 
 def set_scores(declared: np.ndarray, true_cells: np.ndarray) -> dict[str, float]:

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from acsla.belief import undeclared
 from acsla.fusion import heard_table
 
 
@@ -176,7 +177,7 @@ class ObservationBuilder:
         inner = P.reshape(n, self.ny, self.nx)
         window = t.cells[t.window]
         window.real = 4.0 * inner * (1.0 - inner)
-        window.imag = ((inner >= self.p_minus) & (inner <= self.p_plus)) + (k + 1.0)
+        window.imag = undeclared(inner, self.p_minus, self.p_plus) + (k + 1.0)
         out = np.empty((n, 4, s, s), dtype=np.float32)
         samples = np.take(t.cells, t.flat, out=t.samples)
         if k < 8:  # block by block, as np.mean adds them (a complex sum adds the real parts alike)

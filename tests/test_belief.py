@@ -1,4 +1,5 @@
 """SPEC §3: the probability map (formulas 7-10, Appendices B and C)."""
+import dataclasses
 import math
 
 import numpy as np
@@ -181,3 +182,48 @@ def test_entropy_values():
     assert H[1] == pytest.approx(0.0, abs=1e-200) and H[2] == pytest.approx(0.0, abs=1e-200)
     assert (H >= 0).all()
     assert H[3] == pytest.approx(-(0.9 * math.log(0.9) + 0.1 * math.log(0.1)), rel=1e-12)
+
+
+def test_a_cell_on_a_threshold_is_still_open_everywhere():
+    """SPEC §2 declares at P > P⁺ and P < P⁻: a cell exactly on a threshold is open for the
+    episode's end, for the planners' rule and for the observation's undecided channel alike."""
+    from acsla.metrics import all_decided
+    from acsla.observation import ObservationBuilder
+
+    p_minus, p_plus = 0.01, 0.99
+    P = np.array([np.nextafter(p_minus, 0), p_minus, 0.5, p_plus, np.nextafter(p_plus, 1)])
+    assert B.undeclared(P, p_minus, p_plus).tolist() == [False, True, True, True, False]
+    decided = np.full(25, 0.999)
+    assert all_decided(decided, p_plus, p_minus)
+    decided[7] = p_plus
+    assert not all_decided(decided, p_plus, p_minus)
+    decided[7] = p_minus
+    assert not all_decided(decided, p_plus, p_minus)
+    b = ObservationBuilder((5, 5), (1.0, 1.0), 8.0, 1.0, 1.0, ego_cells=5, ego_resolution=1.0, thresholds=(p_minus, p_plus))
+    maps = np.full((1, 25), 0.999)
+    maps[0, 12] = p_plus  # the centre cell, under the AUV
+    ego = b.build(maps, np.array([[2.5, 2.5, 2.0]]), np.zeros(1), np.ones((1, 1), dtype=bool))["ego"]
+    assert ego[0, 1, 2, 2] == 1.0 and ego[0, 1].sum() == 1.0
+
+
+def test_greedy_goes_for_a_cell_left_exactly_on_the_threshold():
+    """Every cell decided but one far cell exactly at P⁺: the episode is not over, so greedy must
+    not fly on as if nothing were left (it heads for it, as for a cell just below P⁺)."""
+    from acsla.task import make_env
+    from acsla.policies import make_policy
+
+    env = make_env("paper", seed=0)
+    env.reset()
+    task = env.task
+    sc = task.scenario
+    far = int(np.argmax(np.linalg.norm(task.world.sonar.cell_xy - task.world.physics.auv_positions()[0, :2], axis=1)))
+    turns = {}
+    for name, p in (("on", sc.belief.p_plus), ("below", np.nextafter(sc.belief.p_plus, 0)), ("none", 0.999)):
+        P = np.full_like(task.view().P, 0.999)
+        P[:, far] = p
+        view = dataclasses.replace(task.view(), P=P)
+        planner = make_policy("greedy", np.random.default_rng(0))
+        planner.reset(task)
+        turns[name] = planner.act(view)
+    assert np.array_equal(turns["on"], turns["below"]), turns
+    assert not np.array_equal(turns["on"], turns["none"]), turns

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acsla.belief import entropy
+from acsla.belief import entropy, undeclared
 from acsla.policies.base import heading_to, steer
 from acsla.task import CooperativeSearch, TeamView
 
@@ -58,7 +58,7 @@ class GreedyInformation:
         sonar = view.sonars
         claimed = np.zeros(c, dtype=bool)
         desired = view.headings.copy()
-        undecided = (view.P > sc.belief.p_minus) & (view.P < sc.belief.p_plus)
+        undecided = undeclared(view.P, sc.belief.p_minus, sc.belief.p_plus)
         prior = entropy(view.P)  # (N, cells), gathered per look below
         active = np.flatnonzero(view.active)
         if active.size == 0:
@@ -83,11 +83,11 @@ class GreedyInformation:
                 claimed |= best[choice] > 0
                 continue
             # Frontier: the nearest undecided cell that nobody has claimed.
-            open_cells = np.flatnonzero(undecided[i] & ~claimed)
-            if open_cells.size == 0:
+            frontier = np.flatnonzero(undecided[i] & ~claimed)
+            if frontier.size == 0:
                 continue
-            d = np.linalg.norm(self.cell_xy[open_cells] - view.positions[i, :2], axis=1)
-            goal = open_cells[d.argmin()]
+            d = np.linalg.norm(self.cell_xy[frontier] - view.positions[i, :2], axis=1)
+            goal = frontier[d.argmin()]
             desired[i] = heading_to(view, i, self.cell_xy[goal])
             claimed |= np.linalg.norm(self.cell_xy - self.cell_xy[goal], axis=1) <= sc.team.sensing_radius
         return steer(view, desired, sc)

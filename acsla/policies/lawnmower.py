@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from acsla.autopilot import LineOfSight, lane_routes
+from acsla.belief import undeclared
 from acsla.policies.base import steer, towards
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
@@ -89,9 +90,9 @@ class Lawnmower:
         """Headings over the nearest undecided cell of each AUV's own map (the team map's when
         its own is decided), each AUV claiming a sensing radius around its goal for itself."""
         b = self.scenario.belief
-        undecided = (view.P > b.p_minus) & (view.P < b.p_plus)
+        undecided = undeclared(view.P, b.p_minus, b.p_plus)
         team = view.P[view.active].mean(axis=0)
-        team_open = (team > b.p_minus) & (team < b.p_plus)
+        team_open = undeclared(team, b.p_minus, b.p_plus)
         goals = view.positions[:, :2].copy()
         claimed = np.zeros(view.P.shape[1], dtype=bool)
         for i in auvs:  # a loop over AUVs, each claiming cells for the next

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acsla.belief import log_odds
+from acsla.belief import log_odds, undeclared
 from acsla.policies.base import heading_to, steer
 from acsla.policies.travel import swap_improved, turn_then_straight_time
 from acsla.task import CooperativeSearch, TeamView
@@ -194,7 +194,7 @@ class LookaheadPlanner:
         sc, b = self.scenario, self.scenario.belief
         if not idle:
             return {}
-        decided = (view.P <= b.p_minus) | (view.P >= b.p_plus)  # (N, C)
+        decided = ~undeclared(view.P, b.p_minus, b.p_plus)  # (N, C)
         xy = view.positions[:, :2]
         rate = sc.team.max_turn / sc.decision_period
         out: dict[int, int] = {}
