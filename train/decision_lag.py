@@ -13,6 +13,7 @@ import argparse
 
 import numpy as np
 
+from acsla.belief import undeclared
 from acsla.evaluate import play
 from acsla.searchers import make_searcher
 from acsla.task import make_env
@@ -25,8 +26,9 @@ def episode(env, policy_name: str, seed: int) -> tuple[int, int]:
     known: list[int] = []
 
     def look() -> None:
-        P = task.belief.P
-        if not known and ((P <= belief.p_minus) | (P >= belief.p_plus)).any(axis=0).all():
+        active = task.world.active  # a failed AUV's frozen map holds nothing the team can use
+        decided = ~undeclared(task.belief.P[active], belief.p_minus, belief.p_plus)
+        if not known and decided.any(axis=0).all():
             known.append(task.step)
 
     play(env, make_searcher(policy_name, np.random.default_rng(seed)), seed, on_step=look)
