@@ -28,6 +28,7 @@ from acsla.seabed_rays import SeabedTracer
 from acsla.world import SONAR_GEOM_GROUPS, WorldPhysics
 
 AIM_NUDGE = 1e-3  # m, see Sonar.__init__
+WINDOW_SLACK = 0.01  # m: a point's own cell is found by floor(x / dx), its sample point nudged by AIM_NUDGE
 OCCLUDER_MARGIN = 1e-3  # m on the bounding radii: the sphere test only picks the rays MuJoCo checks
 
 
@@ -85,9 +86,15 @@ class Sonar:
         nx, ny = scenario.region.cells
         self._column_x = self.cell_points[:nx, 0].copy()
         self._row_y = self.cell_points[::nx, 1].copy()
-        self._floor = self.cell_points[:, 2].reshape(ny, nx).copy()
-        reach = [int(np.ceil(self.sensing_radius / size)) + 1 for size in scenario.region.cell_size]  # cells, x and y
-        self._reach = [np.arange(-r, r + 1) for r in reach]
+        self._floor = self.cell_points[:, 2].copy()  # flat, by cell
+        # Of the window of cells around the point's own cell, only the offsets whose sample point
+        # can come within R_s of some point in that cell (the others never pass the test), in the
+        # window's row-major order: (K,) column and row offsets.
+        reach = [np.arange(-r, r + 1) for r in (int(np.ceil(self.sensing_radius / size)) + 1 for size in scenario.region.cell_size)]
+        column, row = np.meshgrid(*reach)
+        gaps = [np.maximum((np.abs(o) - 0.5) * size - WINDOW_SLACK, 0.0) for o, size in zip((column, row), scenario.region.cell_size)]
+        reachable = gaps[0] ** 2 + gaps[1] ** 2 <= self.sensing_radius**2
+        self._offsets = column[reachable], row[reachable]
         self.target_cells = np.zeros(0, dtype=int)
         self.truth = np.zeros(self.num_cells, dtype=bool)
         self._geom_cell = np.full(physics.model.ngeom, -1)  # target geom -> its cell
@@ -113,14 +120,15 @@ class Sonar:
         slant the cone test measures, equal to the norm of the pair's offset bit for bit)."""
         nx, ny = self.region.cells
         dx, dy = self.region.cell_size
-        ix = np.floor(origins[:, 0] / dx).astype(int)[:, None] + self._reach[0]  # (M, Wx)
-        iy = np.floor(origins[:, 1] / dy).astype(int)[:, None] + self._reach[1]  # (M, Wy)
-        ix_ok, iy_ok = (ix >= 0) & (ix < nx), (iy >= 0) & (iy < ny)
+        ix = np.floor(origins[:, 0] / dx).astype(int)[:, None] + self._offsets[0]  # (M, K)
+        iy = np.floor(origins[:, 1] / dy).astype(int)[:, None] + self._offsets[1]
+        ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
         ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)  # np.clip costs more on these small arrays
-        ex = (self._column_x[ix] - origins[:, :1])[:, None, :]  # (M, 1, Wx)
-        ey = (self._row_y[iy] - origins[:, 1:2])[:, :, None]  # (M, Wy, 1)
-        ez = self._floor[iy[:, :, None], ix[:, None, :]] - origins[:, 2, None, None]  # (M, Wy, Wx)
-        square = ex * ex + ey * ey  # (M, Wy, Wx)
+        cell = iy * nx + ix
+        ex = self._column_x[ix] - origins[:, :1]
+        ey = self._row_y[iy] - origins[:, 1:2]
+        ez = self._floor[cell] - origins[:, 2:3]
+        square = ex * ex + ey * ey
         slant = np.sqrt(square + ez * ez)
         # Within R_s horizontally, as hypot(ex, ey) <= R_s decides it: the squares decide the
         # same wherever they are not within rounding of R_s^2, and hypot decides those few.
@@ -128,10 +136,10 @@ class Sonar:
         within = square <= r2
         close = np.abs(square - r2) <= 1e-9 * r2
         if close.any():
-            within[close] = np.hypot(np.broadcast_to(ex, square.shape)[close], np.broadcast_to(ey, square.shape)[close]) <= self.sensing_radius
-        inside = ix_ok[:, None, :] & iy_ok[:, :, None] & within & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
-        auv, row, column = np.nonzero(inside)
-        return auv, iy[auv, row] * nx + ix[auv, column], slant[auv, row, column]
+            within[close] = np.hypot(ex[close], ey[close]) <= self.sensing_radius
+        inside = ok & within & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
+        auv, k = np.nonzero(inside)
+        return auv, cell[auv, k], slant[auv, k]
 
     def cast(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach.

@@ -359,3 +359,29 @@ def test_tracer_first_hit_equals_a_dense_search():
         s_hit = s[crossed[0]] if crossed.size else 1.0
         length = np.linalg.norm(delta[k])
         assert s_hit - 1e-5 - 1e-9 <= dist[k] / length <= s_hit + 1e-9, k
+
+
+@pytest.mark.parametrize("overrides", [{}, {"region.size": [40.0, 20.0], "region.cells": [37, 13]}, {"team.sensing_radius": 3.3, "sonar.cone_half_angle_deg": 40.0}])
+def test_footprint_is_the_whole_grid_test_restricted_to_its_window(overrides):
+    """Sonar.footprint tests only the cells of a window around each point's cell: the result is,
+    bit for bit, the test run over every cell of the region, for points inside and around it
+    (the planners ask about points anywhere), cells on the R_s circle included."""
+    w = World(load_scenario("paper", {"team.start.within_communication": False, **overrides}))
+    s, sc = w.sonar, w.scenario
+    rng = np.random.default_rng(3)
+    sx, sy = sc.region.size
+    origins = np.column_stack([rng.uniform(-4, sx + 4, 300), rng.uniform(-4, sy + 4, 300), -rng.uniform(0.3, 6.0, 300)])
+    cx, cy = s.cell_points[:, 0], s.cell_points[:, 1]
+    on_circle = [(cx[c] + sc.team.sensing_radius, cy[c], origins[0, 2]) for c in rng.choice(s.num_cells, 20)]
+    origins = np.vstack([origins, on_circle])
+    auv, cell, slant = s.footprint(origins)
+    ex, ey = cx[None, :] - origins[:, :1], cy[None, :] - origins[:, 1:2]
+    ez = s.cell_points[None, :, 2] - origins[:, 2:3]
+    square = ex * ex + ey * ey
+    full = np.sqrt(square + ez * ez)
+    within = np.hypot(ex, ey) <= sc.team.sensing_radius
+    inside = within & (-ez >= s.cos_cone * full) & (full <= s.cutoff)
+    expected_auv, expected_cell = np.nonzero(inside)
+    assert np.array_equal(auv, expected_auv) and np.array_equal(cell, expected_cell)
+    assert np.array_equal(slant, full[expected_auv, expected_cell])
+    assert inside[len(origins) - 20:].any()  # the circle's points do find cells
