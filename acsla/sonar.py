@@ -83,7 +83,7 @@ class Sonar:
         # The cells that can lie within R_s of a point, as column and row offsets from the point's
         # own cell: the tests then run on this window instead of the whole grid (the same cells
         # result). A cell's sample point has its column's x and its row's y.
-        nx, ny = scenario.region.cells
+        nx = scenario.region.cells[0]
         self._column_x = self.cell_points[:nx, 0].copy()
         self._row_y = self.cell_points[::nx, 1].copy()
         self._floor = self.cell_points[:, 2].copy()  # flat, by cell
