@@ -1,6 +1,11 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The tests fork local worker pools in the process that holds the session's Ray instance
+# (ray_session): without gRPC's fork support the driver's next call to Ray's GCS can hang for
+# ever (grpc/grpc#31885, ray-project/ray#65984). gRPC reads these when Ray first loads it.
+os.environ.setdefault("GRPC_ENABLE_FORK_SUPPORT", "1")
+os.environ.setdefault("GRPC_POLL_STRATEGY", "poll")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -30,6 +35,18 @@ def ray_session():
         ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
     yield ray
     ray.shutdown()
+
+
+RAY_MODULES = {"test_cluster.py", "test_sweep.py", "test_ray_collect.py"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (`-n 2 --dist loadgroup`, the default options), every test that uses Ray
+    runs on one worker: they share that worker's one local Ray instance (ray_session) and the
+    clusters their subprocesses start, instead of two instances racing for ports and CPUs."""
+    for item in items:
+        if item.path.name in RAY_MODULES or "ray_session" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("ray"))
 
 
 @pytest.fixture
