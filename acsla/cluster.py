@@ -34,6 +34,11 @@ RAY_REQUIREMENT = "ray[default]>=2.60,<2.61"  # the releases tested (pyproject.t
 INSTALL = 'pip install -e ".[ray]"'
 # Every worker: one thread for the numerics (the episodes are the parallelism), EGL off-screen.
 RUNTIME_ENV: dict[str, Any] = {"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}}
+# The driver: gRPC's fork support, so that a process that holds a Ray connection can still fork
+# (the local pool beside Ray in `acsla bench ray` and a sweep, env workers): without it the
+# driver's next call to Ray's GCS can hang for ever (grpc/grpc#31885; Ray sets the same for its
+# own workers, and ray-project/ray#65984 for drivers). gRPC reads them when it first loads.
+GRPC_FORK_SAFE = {"GRPC_ENABLE_FORK_SUPPORT": "1", "GRPC_POLL_STRATEGY": "poll"}
 PACKAGE = "acsla"  # what the workers must import
 TASK_RETRIES = 3  # an episode whose worker died is run up to this many more times
 CONNECT_TIMEOUT = 5.0  # s: a head node that does not accept a TCP connection by then is unreachable
@@ -41,8 +46,16 @@ READY_TIMEOUT = 300.0  # s for the workers to start (a new node may first have t
 POLL = 0.2  # s between looks for new episodes to wait on
 
 
+def fork_safe_grpc() -> None:
+    """GRPC_FORK_SAFE into the environment, where not set already."""
+    for name, value in GRPC_FORK_SAFE.items():
+        os.environ.setdefault(name, value)
+
+
 def import_ray():
-    """Ray, or the one-line error that says how to install the extra."""
+    """Ray (its gRPC fork-safe where it loads first here), or the one-line error that says how to
+    install the extra."""
+    fork_safe_grpc()
     try:
         import ray
     except ImportError:

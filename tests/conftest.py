@@ -1,15 +1,13 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-# The tests fork local worker pools in the process that holds the session's Ray instance
-# (ray_session): without gRPC's fork support the driver's next call to Ray's GCS can hang for
-# ever (grpc/grpc#31885, ray-project/ray#65984). gRPC reads these when Ray first loads it.
-os.environ.setdefault("GRPC_ENABLE_FORK_SUPPORT", "1")
-os.environ.setdefault("GRPC_POLL_STRATEGY", "poll")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from acsla.cluster import fork_safe_grpc  # noqa: E402
+
+fork_safe_grpc()  # before anything loads Ray: the tests fork local pools beside ray_session's Ray
 from acsla.scenario import load_scenario  # noqa: E402
 from acsla.simulation import World  # noqa: E402
 

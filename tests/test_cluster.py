@@ -164,6 +164,15 @@ def test_missing_ray_extra_is_one_line_saying_how_to_install(tmp_path, capsys, m
     _refused(capsys, out, "--backend", 'pip install -e ".[ray]"')
 
 
+def test_ray_loads_with_grpc_fork_support_unless_the_user_set_it(monkeypatch):
+    """The driver forks local pools beside its Ray connection (bench ray, sweeps): gRPC must load
+    fork-safe, while a user's own setting stays."""
+    monkeypatch.delenv("GRPC_ENABLE_FORK_SUPPORT", raising=False)
+    monkeypatch.setenv("GRPC_POLL_STRATEGY", "epoll1")
+    cluster.import_ray()
+    assert os.environ["GRPC_ENABLE_FORK_SUPPORT"] == "1" and os.environ["GRPC_POLL_STRATEGY"] == "epoll1"
+
+
 def test_address_needs_the_ray_backend(tmp_path, capsys):
     out = tmp_path / "none"
     assert main(["evaluate", *ARGS, "--address", "auto", "--out", str(out)]) == 2
