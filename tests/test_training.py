@@ -57,10 +57,13 @@ def test_frozen_copy_changes_only_at_sync_points():
 
 
 def test_tiny_dqn_run_completes_and_lowers_its_loss(tmp_path):
-    cfg = config(tmp_path, **{"run.total_steps": 80})
+    cfg = config(tmp_path, **{"run.total_steps": 80, "run.keep_policies": True})
     checkpoint = train(cfg)
     state = load_checkpoint(checkpoint, algorithm="dqn")
     assert state["step"] == 80 and state["updates"] == 80 - 20 // 2 + 1  # warm-up: 20 transitions, 2 per step
+    kept = load_checkpoint(tmp_path / "policies" / "step_80.pt", algorithm="dqn")  # run.keep_policies, at every checkpoint
+    assert sorted(p.name for p in (tmp_path / "policies").iterdir()) == [f"step_{k}.pt" for k in (20, 40, 60, 80)]
+    assert "replay" not in kept and all(torch.equal(kept["qnet"][k], state["qnet"][k]) for k in state["qnet"])
     assert state["syncs"] == 80 // 15  # the others' copy was refreshed at the sync points only
     # Training lowered the loss: on one fixed batch of the run's own replay, against the run's
     # target network, the trained network's TD loss is below the initial network's.
@@ -324,11 +327,18 @@ def test_delayed_actor_holds_the_pretrained_weights_then_learns_and_resumes_iden
     """ddpg.actor_delay: through RL step 20 only the critic learns (its updates start at the
     warmup, about step 11), the actor and its optimiser stay as pretraining left them; from step
     21 the actor moves; a run killed at step 20 resumes to the same actor. actor_every: the actor
-    learns on every k-th update only."""
+    learns on every k-th update only. run.keep_policies: each checkpoint's policy is kept."""
     teacher = {**DDPG_TEACHER, "weight_end": None, "weight_steps": 0}
-    run = {"run.checkpoint_every": 10, "ddpg.actor_delay": 21}
+    run = {"run.checkpoint_every": 10, "ddpg.actor_delay": 21, "run.keep_policies": True}
     whole = ddpg_run(tmp_path / "whole", 30, keep=True, teacher=teacher, **run)
     at = {step: load_checkpoint(whole.with_name(f"checkpoint-{step}.pt")) for step in (0, 10, 20, 30)}
+    kept = sorted(p.name for p in (tmp_path / "whole" / "policies").iterdir())
+    assert kept == [f"step_{step}.pt" for step in (0, 10, 20, 30)], kept
+    for step in (0, 30):  # the policy of that checkpoint, and nothing to resume from
+        policy = load_checkpoint(tmp_path / "whole" / "policies" / f"step_{step}.pt", algorithm="ddpg")
+        assert policy["step"] == step and "replay" not in policy and "actor_optimizer" not in policy
+        assert all(torch.equal(policy["actor"][k], at[step]["actor"][k]) for k in at[step]["actor"])
+    assert isinstance(load_policy(tmp_path / "whole" / "policies" / "step_0.pt"), type(load_policy(whole)))
     assert at[20]["updates"] > at[10]["updates"]  # the critic updates during the delay
     critic = [k for k in at[0]["loss"] if k.startswith("value_network_params")]
     assert any(not torch.equal(at[0]["loss"][k], at[20]["loss"][k]) for k in critic)

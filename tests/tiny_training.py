@@ -14,6 +14,7 @@ from unittest import mock
 from acsla import paths
 from acsla.config import build
 from acsla.learning import checkpoint as checkpoints
+from acsla.learning import common
 from acsla.learning.config import DDPGConfig, DQNConfig
 
 NET = {"map_channels": [4, 8], "coop_channels": [4], "hidden": 32}  # every tiny run's networks
@@ -59,8 +60,8 @@ def train(cfg: DQNConfig | DDPGConfig, resume: bool = False, keep: bool = False)
         if Path(path).name == "checkpoint.pt":  # not best.pt
             shutil.copyfile(path, Path(path).with_name(f"checkpoint-{payload['step']}.pt"))
 
-    # train/<algorithm>.py imports save_checkpoint as it runs, so it picks up the patched one
-    with mock.patch.object(checkpoints, "save_checkpoint", save_and_keep) if keep else contextlib.nullcontext():
+    # train/<algorithm>.py saves through acsla.learning.common.save_training, which calls the one patched
+    with mock.patch.object(common, "save_checkpoint", save_and_keep) if keep else contextlib.nullcontext():
         return runpy.run_path(str(paths.TRAIN / f"{algorithm}.py"))["main"](cfg, resume=resume, progress=False)
 
 

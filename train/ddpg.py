@@ -24,8 +24,7 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.checkpoint import save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
 from acsla.learning.guard import TrainingDiverged, diverged
@@ -106,7 +105,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         pretrain(env, teacher, demos, lambda batch, shown: update(batch, shown)["loss"], [actor_opt, critic_opt], cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma,
                  cfg.seed, logger, measure=lambda: {"cloning_error": cloning_error(actor, demos, max_turn)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
-        save_checkpoint(checkpoint, training_state())
+        save_training(checkpoint, training_state(), cfg.run)
     labeller = Labeller(teacher.policy, env) if teacher.dagger else None
     td = restart_envs(env, cfg.seed + step, labeller)
 
@@ -146,7 +145,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
             nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
-            save_checkpoint(checkpoint, training_state())
+            save_training(checkpoint, training_state(), cfg.run)
             td = restart_envs(env, cfg.seed + step, labeller)
         bar.update(1)
     bar.close()

@@ -23,8 +23,7 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.checkpoint import save_checkpoint
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
 from acsla.learning.guard import TrainingDiverged, diverged
@@ -99,7 +98,7 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
         pretrain(env, teacher, demos, update, [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, logger,
                  measure=lambda: {"agreement": agreement(qnet, demos)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
-        save_checkpoint(checkpoint, training_state())
+        save_training(checkpoint, training_state(), cfg.run)
     labeller = Labeller(teacher.policy, env) if teacher.dagger else None
     td = restart_envs(env, cfg.seed + step, labeller)
 
@@ -137,7 +136,7 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
             nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
-            save_checkpoint(checkpoint, training_state())
+            save_training(checkpoint, training_state(), cfg.run)
             td = restart_envs(env, cfg.seed + step, labeller)
         bar.update(1)
     bar.close()

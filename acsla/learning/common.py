@@ -179,6 +179,15 @@ class PeriodicEvaluation:
         return {**figures, **self._baseline_figures}
 
 
+def save_training(checkpoint: Path, state: dict[str, Any], run: RunSettings) -> None:
+    """The run's checkpoint; with `run.keep_policies` its policy also as policies/step_<N>.pt, so
+    that any checkpoint's policy can be evaluated after the run (the checkpoint itself, replay and
+    all, is overwritten at every save)."""
+    save_checkpoint(checkpoint, state)
+    if run.keep_policies:
+        save_checkpoint(Path(run.out) / "policies" / f"step_{int(state['step'])}.pt", policy_entries(state))
+
+
 class BestPolicy:
     """The policy of the best periodic evaluation so far, kept in `<run.out>/best.pt` (policy only,
     like `acsla export`). Training here is unstable: a later checkpoint can search worse than an

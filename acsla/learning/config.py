@@ -153,6 +153,7 @@ class RunSettings:
     eval_baselines: list[str] = field(default_factory=lambda: ["lawnmower", "greedy"])
     checkpoint_every: int = 2000
     best_min_accuracy: float = 0.99  # best.pt = the shortest eval search time at or above this accuracy
+    keep_policies: bool = False  # every checkpoint's policy also as <out>/policies/step_<N>.pt (policy only, ~2.5 MB)
     out: str = "runs/dqn"
     logger: str = "csv"  # csv or tensorboard
     max_abs_q: float = 1e6  # a gradient update whose |Q| exceeds this stops the run (divergence)
