@@ -16,7 +16,7 @@ a hull heading into an edge or a corner turns back before it reaches it.
 """
 from __future__ import annotations
 
-
+import numba
 import numpy as np
 
 from acsla.scenario import Scenario
@@ -57,6 +57,7 @@ class Autopilot:
         self.nominal = physics.auv_headings()
         self.guard_turn = np.zeros(physics.num_auvs)  # -1/+1 while the boundary guard turns an AUV
         self.active = np.ones(physics.num_auvs, dtype=bool)  # a failed AUV holds still at depth
+        self._setpoint = np.empty((3, physics.num_auvs))  # a tick's speed, yaw rate, heave rate
 
     def reset(self) -> None:
         self.nominal = self.physics.auv_headings()
@@ -95,12 +96,22 @@ class Autopilot:
         of the decision step (at least one control period ahead), within ±θ_max / T.
         """
         p = self.physics
-        error = wrap(self.nominal - p.auv_headings())
         time_to_go = max(self.ticks_per_step - self.tick, 1) * self.control_period
-        yaw_rate = np.minimum(np.maximum(error / time_to_go, -self.max_rate), self.max_rate)  # np.clip costs more than the rest on 4 AUVs
         self.tick += 1
-        heave = np.minimum(np.maximum(self.depth_gain * (p.auv_depths() - self.depth), -self.max_heave_rate), self.max_heave_rate)
-        p.set_servo_setpoints(np.where(self.active, self.speed, 0.0), np.where(self.active, yaw_rate, 0.0), heave)
+        _setpoints(self.nominal, p.auv_headings(), p.auv_depths(), self.active, time_to_go, self.max_rate, self.speed, self.depth, self.depth_gain, self.max_heave_rate, self._setpoint)
+        p.set_servo_setpoints(self._setpoint[0], self._setpoint[1], self._setpoint[2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _setpoints(nominal, heading, depth, active, time_to_go, max_rate, speed, depth_goal, depth_gain, max_heave_rate, out):  # pragma: no cover - compiled
+    """Autopilot.update's setpoints (speed, yaw rate, heave rate) into out's rows, operation for
+    operation the numpy expressions they replaced (wrap, np.minimum / np.maximum, np.where)."""
+    for i in range(nominal.size):
+        error = (nominal[i] - heading[i] + np.pi) % (2 * np.pi) - np.pi
+        yaw_rate = min(max(error / time_to_go, -max_rate), max_rate)
+        out[0, i] = speed if active[i] else 0.0
+        out[1, i] = yaw_rate if active[i] else 0.0
+        out[2, i] = min(max(depth_gain * (depth[i] - depth_goal), -max_heave_rate), max_heave_rate)
 
 
 class LineOfSight:

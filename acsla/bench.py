@@ -94,7 +94,7 @@ def bench_world(scenario: Scenario, steps: int = 200, repeats: int = 5, seed: in
 
 
 def bench_sonar(scenario: Scenario, scans: int = 20, repeats: int = 200, seed: int = 0, out=print) -> dict[str, float]:
-    """Sonar.cast (numpy seabed tracer + MuJoCo near other geoms) against Sonar.cast_mujoco (all
+    """Sonar.cast (the compiled seabed tracer + MuJoCo near other geoms) against Sonar.cast_mujoco (all
     rays through MuJoCo, seabed mesh included) on the rays of `scans` recorded scans, each call
     timed alone and the two taking turns: the best call of each, per scan."""
     world = World(scenario, seed=seed)
@@ -118,7 +118,7 @@ def bench_sonar(scenario: Scenario, scans: int = 20, repeats: int = 200, seed: i
     new, old = best["new"].mean() * 1e3, best["old"].mean() * 1e3
     rays = float(np.mean([s[2].size for s in states]))
     out(f"scenario {scenario.name}: {world.num_auvs} AUVs, {rays:.0f} rays per scan; best call per scan, mean over {scans} scans")
-    out(f"cast (numpy tracer): {new:.3f} ms   cast_mujoco: {old:.3f} ms   speed-up {old / new:.2f}x")
+    out(f"cast (compiled tracer): {new:.3f} ms   cast_mujoco: {old:.3f} ms   speed-up {old / new:.2f}x")
     return {"cast_ms": new, "cast_mujoco_ms": old, "speedup": old / new, "rays": rays, "auvs": world.num_auvs}
 
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from acsla.belief import undeclared
 from acsla.fusion import heard_table
 
 
@@ -34,39 +34,65 @@ def float32_zero_below(terms: int) -> float:
 
 
 class _EgoTables:
-    """Per team size: the buffers of the egocentric sampling (built once per size).
-
-    The samples' map coordinates come from one small matrix product per AUV and axis, laid out
-    sample-major (N, m, m, S, S): row (a, b, r) of the left factor is [per-row term, one-hot b],
-    the right factor's rows are [ones, per-column term of b]; each product is one exact sum of a
-    per-row and a per-column term (the other products are exact zeros), the sum the reference
-    forms. The per-cell channels live in maps with a one-cell frame, where a sample outside reads
-    0 uncertainty, not undecided, not inside: the samples then only gather."""
+    """Per team size: the egocentric view's lookup tables and work arrays (built once per size)."""
 
     def __init__(self, b: "ObservationBuilder", n: int):
         m, s = b.ego_offsets.shape
         self.k = m * m
-        self.rows, self.cols = b.ny + 2, b.nx + 2
-        self.bounds = np.int32(-1), np.int32(b.nx), np.int32(b.ny)  # frame cells (int32 scalars: np.clip's fast path)
-        self.lhs = np.zeros((2, n, m, m, s, 1 + m))
-        self.lhs[..., 1:] = np.eye(m)[None, None, None, :, None, :]  # one-hot b
-        self.rhs = np.ones((2, n, 1 + m, s))
-        self.base = (np.arange(n) * (self.rows * self.cols) + self.cols + 1).astype(np.int32)[:, None, None, None, None]
-        # Per cell: 4P(1-P) (real part) and undecided + (k + 1) inside (imaginary part): one gather
-        # fetches both, and a view cell's sum over its k samples holds both counts.
-        self.cells = np.zeros((n, self.rows, self.cols), dtype=complex)
-        self.window = (slice(None), slice(1, -1), slice(1, -1))
-        self.cells.imag[self.window] = self.k + 1
+        # A view cell's k samples sum to the count undecided + (k + 1) inside: its two channels
+        # are one lookup each.
         counts = np.arange(self.k * (self.k + 2) + 1)
         self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
         self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
         self.axes = np.empty((n, 2, 2))  # [i, 0]: ahead (cos, sin), [i, 1]: left (-sin, cos)
-        # the per-step work arrays, reused (fresh ones of this size cost page faults every step)
-        self.at = np.empty((2, n, m * m * s, s))
-        self.cell = np.empty(self.at.shape, dtype=np.int32)
-        self.flat32 = np.empty((n, m, m, s, s), dtype=np.int32)
-        self.flat = np.empty(self.flat32.shape, dtype=np.intp)
-        self.samples = np.empty(self.flat.shape, dtype=complex)
+        self.samples = np.empty((n, s * s, self.k))  # each view cell's samples of 4P(1-P), for k >= 8
+        self.counts = np.empty((n, s, s), dtype=np.intp)
+
+
+@numba.njit(cache=True, nogil=True)
+def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, sequential, out, samples, counts):  # pragma: no cover - compiled
+    """Per view cell of each AUV: its m x m samples' mean 4P(1-P) (0 outside the region) into
+    out[:, 0] when k < 8 (np.mean's order there: one sample after the other), every sample into
+    `samples` otherwise (np.mean's tree order is left to numpy); and the count undecided +
+    (k + 1) inside. A sample (a, b) of view cell (row, col) sits at x + ahead cos - left sin,
+    y + ahead sin + left cos, each a sum of a per-row and a per-column term (ahead =
+    offsets[a, row], left = offsets[b, col]), formed in that order."""
+    n = xy.shape[0]
+    m, s = offsets.shape
+    k = m * m
+    scale = cell_size[0] != 1.0 or cell_size[1] != 1.0  # x / 1 is x
+    for i in range(n):
+        x0, y0 = xy[i, 0], xy[i, 1]
+        c, sn = axes[i, 0, 0], axes[i, 0, 1]
+        ms, mc = axes[i, 1, 0], axes[i, 1, 1]  # -sin, cos
+        for row in range(s):
+            for col in range(s):
+                total = 0.0
+                count = 0
+                j = 0
+                for a in range(m):
+                    ahead = offsets[a, row]
+                    px_row, py_row = ahead * c + x0, ahead * sn + y0
+                    for b in range(m):
+                        left = offsets[b, col]
+                        px, py = px_row + left * ms, py_row + left * mc
+                        if scale:
+                            px, py = px / cell_size[0], py / cell_size[1]
+                        ix, iy = np.floor(px), np.floor(py)
+                        value = 0.0
+                        if ix >= 0 and ix < nx and iy >= 0 and iy < ny:
+                            p = P[i, int(iy) * nx + int(ix)]
+                            value = 4.0 * p * (1.0 - p)
+                            count += k + 1 + (1 if (p >= p_minus and p <= p_plus) else 0)
+                        if j == 0:
+                            total = value
+                        else:
+                            total += value
+                        samples[i, row * s + col, j] = value
+                        j += 1
+                if sequential:
+                    out[i, 0, row, col] = total / k
+                counts[i, row, col] = count
 
 
 class ObservationBuilder:
@@ -145,50 +171,18 @@ class ObservationBuilder:
         t = self._ego_tables.get(n)
         if t is None:
             t = self._ego_tables[n] = _EgoTables(self, n)
-        k = t.k
         axes = t.axes
-        np.cos(headings, out=axes[:, 0, 0])
+        np.cos(headings, out=axes[:, 0, 0])  # numpy's trigonometry, whatever the kernel's libm
         np.sin(headings, out=axes[:, 0, 1])
         np.negative(axes[:, 0, 1], out=axes[:, 1, 0])
         axes[:, 1, 1] = axes[:, 0, 0]
-        cs, rotated = axes[:, 0].T, axes[:, 1].T  # (2, N): cos, sin; -sin, cos
-        # The samples' map coordinates, x and y at once: (2, N, m, m, S, S)
-        lhs = t.lhs[..., 0]  # per row: x + ahead cos, y + ahead sin (the same for every b)
-        np.multiply(self.ego_offsets[:, None, :], cs[:, :, None, None, None], out=lhs)
-        lhs += xy.T[:, :, None, None, None]
-        np.multiply(self.ego_offsets, rotated[:, :, None, None], out=t.rhs[:, :, 1:])  # per column: -left sin, left cos
-        m = t.lhs.shape[2]
-        at = np.matmul(t.lhs.reshape(2, n, m * m * s, 1 + m), t.rhs, out=t.at).reshape(2, n, m, m, s, s)
-        if self.cell_size[0] != 1.0 or self.cell_size[1] != 1.0:  # x / 1 is x
-            at /= self.cell_size[:, None, None, None, None, None]
-        np.floor(at, out=at)
-        cell = t.cell.reshape(at.shape)
-        np.copyto(cell, at, casting="unsafe")  # whole numbers, well inside int32
-        low, high_x, high_y = t.bounds  # outside the region: onto the frame
-        if high_x == high_y:
-            np.clip(cell, low, high_x, out=cell)
-        else:
-            np.clip(cell[0], low, high_x, out=cell[0])
-            np.clip(cell[1], low, high_y, out=cell[1])
-        flat = np.multiply(cell[1], t.cols, out=t.flat32)
-        flat += cell[0]
-        flat += t.base
-        np.copyto(t.flat, flat)  # (N, m, m, S, S): index into the N framed maps, end to end
-        inner = P.reshape(n, self.ny, self.nx)
-        window = t.cells[t.window]
-        window.real = 4.0 * inner * (1.0 - inner)
-        window.imag = undeclared(inner, self.p_minus, self.p_plus) + (k + 1.0)
         out = np.empty((n, 4, s, s), dtype=np.float32)
-        samples = np.take(t.cells, t.flat, out=t.samples)
-        if k < 8:  # block by block, as np.mean adds them (a complex sum adds the real parts alike)
-            sums = samples.reshape(n, k, s, s).sum(axis=1)
-            np.divide(sums.real, k, out=out[:, 0])
-        else:  # np.mean adds 8 or more in a tree: take the mean the same way
-            out[:, 0] = np.ascontiguousarray(samples.real.reshape(n, k, s * s).transpose(0, 2, 1)).mean(-1).reshape(n, s, s)
-            sums = samples.reshape(n, k, s, s).sum(axis=1)
-        counts = sums.imag.astype(np.intp)  # undecided + (k + 1) inside, whole numbers
-        np.take(t.undecided, counts, out=out[:, 1])
-        np.take(t.inside, counts, out=out[:, 2])
+        sequential = t.k < 8
+        _ego_samples(np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(xy, dtype=float), axes, self.ego_offsets, self.cell_size, self.nx, self.ny, float(self.p_minus), float(self.p_plus), sequential, out, t.samples, t.counts)
+        if not sequential:  # np.mean adds 8 or more in a tree: take the mean the same way
+            out[:, 0] = t.samples.mean(-1).reshape(n, s, s)
+        np.take(t.undecided, t.counts, out=out[:, 1])
+        np.take(t.inside, t.counts, out=out[:, 2])
         out[:, 3] = self._teammates(rel, real, axes)
         return out
 

@@ -1,4 +1,4 @@
-"""Exact first hits of straight segments on the triangulated seabed, traced in numpy.
+"""Exact first hits of straight segments on the triangulated seabed, traced by a compiled kernel.
 
 The surface is SeabedMap's triangulation: grid squares split along their (x0, y0)-(x1, y1)
 diagonal. Along a segment the surface is linear between consecutive crossings of the grid lines
@@ -15,22 +15,27 @@ descends faster, h > 0 all the way to its end: the end is its first hit. Only th
 
 This stands in for MuJoCo's ray query against the seabed mesh in the sonar: that query is most of
 a scan's cost, and the mesh holds the same triangulation (its float32 vertices the only difference).
+The kernels are numba's (compiled on first use, cached beside the source): at a few hundred rays,
+numpy's per-call cost, not the arithmetic, was the tracer's.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from acsla.seabed import SeabedMap
 
 START_MARGIN = 0.999  # a height bound's s_start is pulled back so that h(s_start) > 0 strictly
 CERTAIN = 1e-9  # m per unit s: a segment whose proven clearance rate exceeds this hits only at its end
+BLOCK = 8  # grid squares per side of the coarse blocks whose bounds are tried first
 
 
 class SeabedTracer:
-    """First intersections of many segments with one seabed, vectorised over the segments.
+    """First intersections of many segments with one seabed, one compiled pass per segment.
 
-    Numpy calls, not elements, dominate at a sonar scan's few hundred segments: the code keeps
-    their count low (one bound pass, one ragged trace of all remaining segments)."""
+    The kernel reproduces the vectorised numpy form it replaced operation for operation
+    (tests/reference_tracer.py keeps that form; the tests compare the two byte for byte), so
+    every scan is the one that form gave, at a tenth of its cost on a scan's few hundred rays."""
 
     def __init__(self, seabed: SeabedMap):
         self.ny, self.nx = seabed.shape
@@ -39,139 +44,190 @@ class SeabedTracer:
         self._depth = np.ascontiguousarray(seabed.depths, dtype=float).ravel()  # row-major, positive down
         self._highest = -seabed.min_depth  # z of the shallowest point
         self._tables, self._levels = _box_tables(seabed.depths)
+        self._blocks = _block_bounds(seabed.depths)
 
     def first_hit(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """(M,) distance from each origin to the segment's first point on the seabed.
 
         Each end must lie on the surface (as a sonar's cell point does): h = 0 there, so every
         segment hits. The part of a segment outside the grid's extent meets no seabed."""
-        o = np.asarray(origins, dtype=float)
-        if not len(o):  # no segment (every sonar failed): the min() of the bound pass has no identity
-            return np.zeros(0)
+        o = np.ascontiguousarray(origins, dtype=float)
         delta = np.asarray(ends, dtype=float) - o
         length = np.sqrt(np.einsum("mk,mk->m", delta, delta))
-        g0, dg = o[:, :2] * self._per_grid, delta[:, :2] * self._per_grid
-        s0 = self._entry(g0, dg)
-        # Above the seabed's shallowest point h > 0: only the rest of the segment can hit.
-        s0 = np.maximum(s0, self._above(o[:, 2], self._highest, -delta[:, 2]))
-        bounds = self._range_max(g0 + s0[:, None] * dg, g0 + dg)  # (M, 5) over the rest's box
-        # The depth's rate along the segment (per unit s) is at most q_max over the box ...
-        q_max = np.maximum(bounds[:, 0:4:2] * dg, bounds[:, 1:4:2] * -dg)
-        q_max = q_max[:, 0] + q_max[:, 1]
-        # ... and from the end (h = 0) h(s) >= (1 - s)(drop - q_max): h > 0 before it if drop > q_max.
-        rows = np.flatnonzero(-delta[:, 2] - q_max <= CERTAIN)
-        if not rows.size:
-            return length
-        s = np.ones(len(o))
-        s[rows] = self._trace(o[rows], delta[rows], g0[rows], dg[rows], s0[rows])
+        s = _first_hits(o, delta, self._per_grid, self._top, self._depth, self.nx, self.ny, float(self._highest), self._tables, self._levels, self._blocks)
         return s * length
 
-    @staticmethod
-    def _above(z0: np.ndarray, highest: np.ndarray | float, drop: np.ndarray) -> np.ndarray:
-        """s before which a descending segment from z0 stays above the height `highest` (0 for a
-        segment that starts below it or rises)."""
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _first_hits(o, delta, per_grid, top, depth, nx, ny, highest, tables, levels, blocks):  # pragma: no cover - compiled
+    """Segment parameter s in [0, 1] of each segment's first root of h (its height over the
+    surface): the bound pass, then the trace of the rest, one segment at a time."""
+    m = o.shape[0]
+    out = np.ones(m)
+    rows, cols = ny - 1, nx - 1
+    scratch_s = np.empty(64)
+    scratch_h = np.empty(64)
+    b = np.empty(4)
+    first = np.empty(3)
+    inv = np.empty(3)
+    count = np.empty(3, np.int64)
+    for r in range(m):
+        gx, gy = o[r, 0] * per_grid[0], o[r, 1] * per_grid[1]
+        dgx, dgy = delta[r, 0] * per_grid[0], delta[r, 1] * per_grid[1]
+        z0, dz = o[r, 2], delta[r, 2]
+        # where the segment enters the grid's extent (its end lies inside)
+        s0 = 0.0
+        if gx < 0 or gx > top[0] or gy < 0 or gy > top[1]:
+            ex = -gx / dgx if gx < 0 else ((top[0] - gx) / dgx if gx > top[0] else 0.0)
+            ey = -gy / dgy if gy < 0 else ((top[1] - gy) / dgy if gy > top[1] else 0.0)
+            s0 = min(max(max(ex, ey), 0.0), 1.0)
+        # above the seabed's shallowest point h > 0: only the rest of the segment can hit
         clear = (z0 - highest) * START_MARGIN
-        return np.where((clear > 0) & (drop > 0), np.minimum(clear / np.where(drop > 0, drop, 1.0), 1.0), 0.0)
+        drop = -dz
+        above = min(clear / drop, 1.0) if (clear > 0 and drop > 0) else 0.0
+        s0 = max(s0, above)
+        # the squares' slope maxima over the box the rest of the segment spans (4 table rows)
+        ax, ay = gx + s0 * dgx, gy + s0 * dgy
+        bx, by = gx + dgx, gy + dgy
+        ia = int(min(max(np.floor(ax), 0.0), top[0] - 1)); ib = int(min(max(np.floor(bx), 0.0), top[0] - 1))
+        ja = int(min(max(np.floor(ay), 0.0), top[1] - 1)); jb = int(min(max(np.floor(by), 0.0), top[1] - 1))
+        lo_x, hi_x = min(ia, ib), max(ia, ib)
+        lo_y, hi_y = min(ja, jb), max(ja, jb)
+        # First the coarse blocks' bounds (>= the box's, so a proof with them is a proof with the
+        # box's, and the outcome below is the same): most segments are settled here in cache.
+        for q in range(4):
+            b[q] = -np.inf
+        for by in range(lo_y // BLOCK, hi_y // BLOCK + 1):
+            for bx in range(lo_x // BLOCK, hi_x // BLOCK + 1):
+                for q in range(4):
+                    b[q] = max(b[q], blocks[by, bx, q])
+        q_upper = max(b[0] * dgx, b[1] * -dgx) + max(b[2] * dgy, b[3] * -dgy)
+        if not (drop - q_upper <= CERTAIN):
+            continue
+        lx = _floor_log2(hi_x - lo_x + 1)
+        ly = _floor_log2(hi_y - lo_y + 1)
+        far_x, far_y = hi_x - (1 << lx) + 1, hi_y - (1 << ly) + 1
+        table = (lx * levels + ly) * rows
+        for q in range(4):
+            v00 = tables[(table + lo_y) * cols + lo_x, q]
+            v01 = tables[(table + lo_y) * cols + far_x, q]
+            v10 = tables[(table + far_y) * cols + lo_x, q]
+            v11 = tables[(table + far_y) * cols + far_x, q]
+            b[q] = max(max(v00, v01), max(v10, v11))
+        # the depth's rate along the segment is at most q_max; from the end (h = 0)
+        # h(s) >= (1 - s)(drop - q_max): h > 0 before it if drop > q_max
+        q_max = max(b[0] * dgx, b[1] * -dgx) + max(b[2] * dgy, b[3] * -dgy)
+        if not (drop - q_max <= CERTAIN):
+            continue
+        # the breakpoints: the start, the crossings of the x, y and diagonal lines, the end
+        c0 = (gx, gy, gx - gy)
+        dc = (dgx, dgy, dgx - dgy)
+        for f in range(3):
+            a = c0[f] + s0 * dc[f]
+            e = c0[f] + dc[f]
+            first[f] = np.floor(min(a, e)) + 1.0
+            count[f] = int(max(np.ceil(max(a, e)) - first[f], 0.0))
+            inv[f] = 1.0 / dc[f] if count[f] > 0 else 0.0
+        total = count[0] + count[1] + count[2] + 2
+        if total > scratch_s.size:
+            scratch_s = np.empty(2 * total)
+            scratch_h = np.empty(2 * total)
+        scratch_s[0] = s0
+        scratch_s[total - 1] = 1.0
+        c = 0
+        before = 0
+        for f in range(3):
+            offset = (first[f] - before - c0[f]) * inv[f]
+            for _ in range(count[f]):
+                scratch_s[c + 1] = offset + c * inv[f]
+                c += 1
+            before += count[f]
+        for k in range(total - 1):
+            s = scratch_s[k]
+            scratch_h[k] = z0 + s * dz + _depth_at(depth, nx, ny, gx + s * dgx, gy + s * dgy)
+        scratch_h[total - 1] = 0.0  # the end lies on the surface by construction
+        sign = -1.0 if scratch_h[0] < 0 else 1.0  # a start under the surface: the first hit is where h turns positive
+        s_next, h_next = np.inf, np.inf
+        for k in range(total):
+            h = scratch_h[k] * sign
+            scratch_h[k] = h
+            if h <= 0:
+                s = scratch_s[k]
+                if s < s_next:
+                    s_next, h_next = s, h
+                elif s == s_next:
+                    h_next = min(h_next, h)
+        s_prev, h_prev = -np.inf, -np.inf
+        for k in range(total):
+            s = scratch_s[k]
+            if s < s_next:
+                if s > s_prev:
+                    s_prev, h_prev = s, scratch_h[k]
+                elif s == s_prev:
+                    h_prev = max(h_prev, scratch_h[k])
+            elif s_prev == -np.inf:  # none before yet: the reference's max over -inf ties
+                h_prev = max(h_prev, scratch_h[k])
+        if not np.isfinite(s_prev):  # none before: the start is on the surface
+            s_prev = s_next
+        gap = h_prev - h_next  # > 0 but where the start is itself on the surface
+        out[r] = s_prev + (h_prev / gap) * (s_next - s_prev) if gap > 0 else s_next
+    return out
 
-    def _entry(self, g0: np.ndarray, dg: np.ndarray) -> np.ndarray:
-        """Segment parameter where each segment enters the grid's extent (the ends lie inside)."""
-        s0 = np.zeros(len(g0))
-        if g0.min() >= 0 and (g0 <= self._top).all():  # the usual case, in two cheap calls
-            return s0
-        outside = ((g0 < 0) | (g0 > self._top)).any(axis=1)
-        if outside.any():  # enter where the last coordinate comes in
-            g, d = g0[outside], dg[outside]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                enter = np.where(g < 0, -g / d, np.where(g > self._top, (self._top - g) / d, 0.0))
-            s0[outside] = np.minimum(np.maximum(enter.max(axis=1), 0.0), 1.0)
-        return s0
 
-    def _range_max(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(M, q) maxima over the boxes of grid squares spanned by points a and b (grid
-        coordinates): the max over 4 boxes of 2^lx x 2^ly squares whose union is the box."""
-        rows, cols = self.ny - 1, self.nx - 1
-        ends = np.minimum(np.maximum(np.floor(np.stack([a, b])), 0.0), self._top - 1).astype(np.intp)  # (2, M, 2) squares
-        lo, hi = np.minimum(ends[0], ends[1]), np.maximum(ends[0], ends[1])
-        level = np.frexp(hi - lo + 1)[1] - 1  # (M, 2) floor(log2(squares spanned)) in x and y
-        far = hi - np.left_shift(1, level) + 1
-        table = (level[:, 0] * self._levels + level[:, 1]) * rows
-        row = table[:, None] + np.column_stack([lo[:, 1], far[:, 1]])  # (M, 2)
-        box = (row * cols)[:, :, None] + np.column_stack([lo[:, 0], far[:, 0]])[:, None, :]  # (M, 2, 2)
-        v = np.take(self._tables, box.reshape(-1), axis=0).reshape(len(a), 4, -1)
-        return np.maximum(np.maximum(v[:, 0], v[:, 1]), np.maximum(v[:, 2], v[:, 3]))
+@numba.njit(cache=True, nogil=True)
+def _floor_log2(n):  # pragma: no cover - compiled
+    level = 0
+    while n > 1:
+        n >>= 1
+        level += 1
+    return level
 
-    def _trace(self, o: np.ndarray, delta: np.ndarray, g0: np.ndarray, dg: np.ndarray, s_start: np.ndarray) -> np.ndarray:
-        """s of the first root of h on [s_start, 1] for each segment: the breakpoints of all
-        segments as one ragged array (the start, the crossings of each family, the end)."""
-        m = len(o)
-        z0, dz = o[:, 2], delta[:, 2]
-        c0 = np.column_stack([g0, g0[:, 0] - g0[:, 1]])  # x, y and diagonal coordinates
-        dc = np.column_stack([dg, dg[:, 0] - dg[:, 1]])
-        a, b = c0 + s_start[:, None] * dc, c0 + dc
-        first = np.floor(np.minimum(a, b)) + 1.0
-        count = np.maximum(np.ceil(np.maximum(a, b)) - first, 0.0).astype(np.intp)  # lines strictly between
-        inv = np.divide(1.0, dc, out=np.zeros_like(dc), where=count > 0)
-        before = np.cumsum(count, axis=1) - count  # crossings of the earlier families
-        per_ray = before[:, 2] + count[:, 2] + 2
-        head = np.cumsum(per_ray) - per_ray
-        ray = np.repeat(np.arange(m), per_ray)
-        c = np.arange(head[-1] + per_ray[-1]) - head[ray] - 1  # -1 at the start
-        family = (c >= before[:, 1][ray]).astype(np.intp) + (c >= before[:, 2][ray])
-        at = ray * 3 + family
-        offset = ((first - before - c0) * inv).ravel()
-        s = offset[at] + c * inv.ravel()[at]
-        tail = head + per_ray - 1
-        s[head], s[tail] = s_start, 1.0
-        h = z0[ray] + s * dz[ray] + self._depth_at(g0[:, 0][ray] + s * dg[:, 0][ray], g0[:, 1][ray] + s * dg[:, 1][ray])
-        h[tail] = 0.0  # the end lies on the surface by construction
-        below = h[head] < 0
-        if below.any():  # a start under the surface: its first hit is where h turns positive
-            h *= np.where(below, -1.0, 1.0)[ray]
-        after = np.where(h <= 0, s, np.inf)
-        s_next = np.minimum.reduceat(after, head)
-        h_next = np.minimum.reduceat(np.where(after == s_next[ray], h, np.inf), head)
-        earlier = np.where(s < s_next[ray], s, -np.inf)
-        s_prev = np.maximum.reduceat(earlier, head)
-        h_prev = np.maximum.reduceat(np.where(earlier == s_prev[ray], h, -np.inf), head)
-        s_prev = np.where(np.isfinite(s_prev), s_prev, s_next)  # none before: the start is on the surface
-        drop = h_prev - h_next  # > 0 but where the start is itself on the surface
-        frac = np.divide(h_prev, drop, out=np.zeros_like(drop), where=drop > 0)
-        return np.where(drop > 0, s_prev + frac * (s_next - s_prev), s_next)
 
-    def _depth_at(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-        """Depth of the triangulated surface at grid coordinates (clamped to the grid)."""
-        i = np.minimum(np.maximum(np.floor(gx), 0.0), self.nx - 2)  # (np.clip costs more on small arrays)
-        j = np.minimum(np.maximum(np.floor(gy), 0.0), self.ny - 2)
-        fx, fy = gx - i, gy - j
-        flat = (j * self.nx + i).astype(np.intp)
-        d = self._depth
-        z00, z11 = d[flat], d[flat + self.nx + 1]
-        z_side = d[flat + np.where(fx >= fy, 1, self.nx)]  # z10 on the lower triangle, z01 on the upper
-        return z00 + np.maximum(fx, fy) * (z_side - z00) + np.minimum(fx, fy) * (z11 - z_side)
+@numba.njit(cache=True, nogil=True)
+def _depth_at(depth, nx, ny, gx, gy):  # pragma: no cover - compiled
+    """Depth of the triangulated surface at grid coordinates (clamped to the grid)."""
+    i = min(max(np.floor(gx), 0.0), nx - 2)
+    j = min(max(np.floor(gy), 0.0), ny - 2)
+    fx, fy = gx - i, gy - j
+    flat = int(j * nx + i)
+    z00, z11 = depth[flat], depth[flat + nx + 1]
+    z_side = depth[flat + (1 if fx >= fy else nx)]  # z10 on the lower triangle, z01 on the upper
+    return z00 + max(fx, fy) * (z_side - z00) + min(fx, fy) * (z11 - z_side)
 
 
 def _square_bounds(depths: np.ndarray) -> np.ndarray:
-    """(5, ny-1, nx-1) per grid square: max and -min of the depth's step per grid step in x, the
-    same in y, over its two triangles, and minus its shallowest depth: all as maxima."""
+    """(4, ny-1, nx-1) per grid square: max and -min of the depth's step per grid step in x, and
+    the same in y, over its two triangles: all as maxima."""
     z00, z10, z01, z11 = depths[:-1, :-1], depths[:-1, 1:], depths[1:, :-1], depths[1:, 1:]
     gx_lower, gy_lower = z10 - z00, z11 - z10
     gx_upper, gy_upper = z11 - z01, z01 - z00
-    shallowest = np.minimum(np.minimum(z00, z10), np.minimum(z01, z11))
     return np.stack([
         np.maximum(gx_lower, gx_upper), -np.minimum(gx_lower, gx_upper),
         np.maximum(gy_lower, gy_upper), -np.minimum(gy_lower, gy_upper),
-        -shallowest,
     ])
 
 
-_TABLES: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}  # id(depths) -> (depths, tables, levels)
+_TABLES: dict[int, tuple[np.ndarray, np.ndarray, int, np.ndarray]] = {}  # id(depths) -> (depths, tables, levels, blocks)
 
 
 def _box_tables(depths: np.ndarray) -> tuple[np.ndarray, int]:
     """A 2-D sparse table of _square_bounds, shared by the tracers of one depth grid (worlds of
     one scenario share their depth array): rows of q maxima, table (lx, ly) at
     (lx * levels + ly) * (rows * cols) holding the max over the 2^lx x 2^ly squares from each
-    square (clipped at the edge). About 5 levels^2 rows cols floats: 25 MB for a 101 x 101 grid."""
+    square (clipped at the edge). About 4 levels^2 rows cols floats: 20 MB for a 101 x 101 grid."""
+    hit = _cached_tables(depths)
+    return hit[1], hit[2]
+
+
+def _block_bounds(depths: np.ndarray) -> np.ndarray:
+    """(rows / BLOCK, cols / BLOCK, q) maxima of _square_bounds over blocks of BLOCK x BLOCK
+    squares (rounded up at the far edges): a few kB that stay in cache, where the sparse table's
+    20 MB do not."""
+    hit = _cached_tables(depths)
+    return hit[3]
+
+
+def _cached_tables(depths: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     hit = _TABLES.get(id(depths))
     if hit is None or hit[0] is not depths:
         values = np.moveaxis(_square_bounds(depths), 0, -1)  # (rows, cols, q)
@@ -190,7 +246,11 @@ def _box_tables(depths: np.ndarray) -> tuple[np.ndarray, int]:
                 tables[lx, ly] = tables[lx, ly - 1]
                 if h < rows:
                     tables[lx, ly, : rows - h] = np.maximum(tables[lx, ly - 1, : rows - h], tables[lx, ly - 1, h:])
+        pad = (-rows % BLOCK, -cols % BLOCK)
+        full = np.full((rows + pad[0], cols + pad[1], q), -np.inf)
+        full[:rows, :cols] = values
+        blocks = full.reshape((rows + pad[0]) // BLOCK, BLOCK, (cols + pad[1]) // BLOCK, BLOCK, q).max(axis=(1, 3))
         while len(_TABLES) >= 4:
             _TABLES.pop(next(iter(_TABLES)))
-        hit = _TABLES[id(depths)] = (depths, tables.reshape(-1, q), levels)
-    return hit[1], hit[2]
+        hit = _TABLES[id(depths)] = (depths, tables.reshape(-1, q), levels, np.ascontiguousarray(blocks))
+    return hit

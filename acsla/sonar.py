@@ -5,7 +5,7 @@ downward cone, one ray goes from the sonar site to the cell's seabed point. Both
 the cone are measured from the sonar site (0.45 m ahead of the hull centre, under the bow), and
 the cone's axis is straight down: the righting moment keeps the hull level to well under a
 degree, so the site's own axis and the vertical coincide. The range is the ray's first hit on the
-seabed, the rocks, the targets and the other hulls: the seabed's triangulation is traced in numpy
+seabed, the rocks, the targets and the other hulls: the seabed's triangulation is traced by a compiled kernel
 (acsla/seabed_rays.py), and MuJoCo's ray query runs only for the rays that pass within the bounding
 sphere of another geom the sonar sees (cast_mujoco, the reference, queries MuJoCo for everything,
 the ray-only seabed mesh included). A ray stopped short by anything but the cell's own seabed point
@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from acsla.grid import cell_centres
@@ -118,34 +119,15 @@ class Sonar:
     def footprint(self, origins: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The candidates and each pair's straight-line distance to the cell's seabed point (the
         slant the cone test measures, equal to the norm of the pair's offset bit for bit)."""
-        nx, ny = self.region.cells
-        dx, dy = self.region.cell_size
-        ix = np.floor(origins[:, 0] / dx).astype(int)[:, None] + self._offsets[0]  # (M, K)
-        iy = np.floor(origins[:, 1] / dy).astype(int)[:, None] + self._offsets[1]
-        ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-        ix, iy = np.minimum(np.maximum(ix, 0), nx - 1), np.minimum(np.maximum(iy, 0), ny - 1)  # np.clip costs more on these small arrays
-        cell = iy * nx + ix
-        ex = self._column_x[ix] - origins[:, :1]
-        ey = self._row_y[iy] - origins[:, 1:2]
-        ez = self._floor[cell] - origins[:, 2:3]
-        square = ex * ex + ey * ey
-        slant = np.sqrt(square + ez * ez)
-        # Within R_s horizontally, as hypot(ex, ey) <= R_s decides it: the squares decide the
-        # same wherever they are not within rounding of R_s^2, and hypot decides those few.
-        r2 = self.sensing_radius**2
-        within = square <= r2
-        close = np.abs(square - r2) <= 1e-9 * r2
-        if close.any():
-            within[close] = np.hypot(ex[close], ey[close]) <= self.sensing_radius
-        inside = ok & within & (-ez >= self.cos_cone * slant) & (slant <= self.cutoff)
-        auv, k = np.nonzero(inside)
-        return auv, cell[auv, k], slant[auv, k]
+        o = np.ascontiguousarray(origins, dtype=float)
+        return _footprint(o, self._offsets[0], self._offsets[1], self.region.cells[0], self.region.cells[1], self.region.cell_size[0], self.region.cell_size[1],
+                          self._column_x, self._row_y, self._floor, self.sensing_radius, self.sensing_radius**2, self.cos_cone, self.cutoff)
 
     def cast(self, origins: np.ndarray, auv: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ray-trace (AUV, cell) pairs: hit distance, hit geom, and the distance the ray should reach.
 
         The same answer as cast_mujoco at a fraction of its cost: the seabed's first hit comes
-        from the numpy tracer, and only rays that pass near another geom go to MuJoCo (which then
+        from the seabed tracer, and only rays that pass near another geom go to MuJoCo (which then
         sees everything but the seabed mesh); the nearer hit wins."""
         ends = self.cell_points[cell]
         starts = origins[auv]
@@ -226,12 +208,63 @@ class Occluders:
 
     def near(self, origins: np.ndarray, starts: np.ndarray, auv: np.ndarray, unit: np.ndarray, length: np.ndarray) -> np.ndarray:
         """Indices of the rays (from starts = origins[auv] along unit, this long) that pass within
-        a sphere of another body than their own AUV's hull."""
-        c = self.centres()
-        offset = c[None, :, :] - origins[:, None, :]  # (N, S, 3), per AUV
-        gap2 = np.einsum("nsk,nsk->ns", offset, offset) - self.radius * self.radius  # > 0 outside
-        gap2[self._own] = np.inf  # its own hull: excluded, as MuJoCo does
-        along = unit @ c.T - np.einsum("mk,mk->m", unit, starts)[:, None]  # (M, S) projection on the ray
-        t = np.minimum(np.maximum(along, 0.0), length[:, None])
-        # squared distance of the segment's nearest point, minus the radius squared
-        return np.flatnonzero(((gap2[auv] + t * (t - 2.0 * along)) <= 0).any(axis=1))
+        a sphere of another body than their own AUV's hull. A ray within rounding of a sphere's
+        surface may go either way: the spheres carry OCCLUDER_MARGIN, so it passes clear of the
+        geom and MuJoCo would find no hit on it."""
+        return _near(self.centres(), self.radius, self._own, origins, starts, auv, unit, length)
+
+@numba.njit(cache=True, nogil=True)
+def _near(centres, radius, own, origins, starts, auv, unit, length):  # pragma: no cover - compiled
+    """Occluders.near: rays whose segment's nearest point to a sphere (not their own hull's) lies
+    within its radius."""
+    n, s = origins.shape[0], centres.shape[0]
+    gap2 = np.empty((n, s))  # squared distance of the sonar to each centre minus the radius squared
+    for i in range(n):
+        for j in range(s):
+            dx, dy, dz = centres[j, 0] - origins[i, 0], centres[j, 1] - origins[i, 1], centres[j, 2] - origins[i, 2]
+            gap2[i, j] = np.inf if own[i, j] else dx * dx + dy * dy + dz * dz - radius[j] * radius[j]
+    rays = np.empty(auv.size, np.int64)
+    found = 0
+    for r in range(auv.size):
+        a = auv[r]
+        ux, uy, uz = unit[r, 0], unit[r, 1], unit[r, 2]
+        base = ux * starts[r, 0] + uy * starts[r, 1] + uz * starts[r, 2]
+        for j in range(s):
+            along = ux * centres[j, 0] + uy * centres[j, 1] + uz * centres[j, 2] - base  # projection on the ray
+            t = min(max(along, 0.0), length[r])
+            if gap2[a, j] + t * (t - 2.0 * along) <= 0:
+                rays[found] = r
+                found += 1
+                break
+    return rays[:found]
+
+
+@numba.njit(cache=True, nogil=True)
+def _footprint(origins, off_x, off_y, nx, ny, dx, dy, column_x, row_y, floor, radius, r2, cos_cone, cutoff):  # pragma: no cover - compiled
+    """Sonar.footprint over the window of cells around each point's own cell: (AUV, cell) pairs
+    by point, then window order, and their slants. Within R_s horizontally as hypot(ex, ey) <= R_s
+    decides it: the squares decide the same wherever they are not within rounding of R_s^2, and
+    hypot decides those few."""
+    m, k = origins.shape[0], off_x.size
+    auv = np.empty(m * k, np.int64)
+    cell = np.empty(m * k, np.int64)
+    slant = np.empty(m * k)
+    found = 0
+    for i in range(m):
+        ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
+        own_x, own_y = int(np.floor(ox / dx)), int(np.floor(oy / dy))
+        for j in range(k):
+            ix, iy = own_x + off_x[j], own_y + off_y[j]
+            if ix < 0 or ix >= nx or iy < 0 or iy >= ny:
+                continue
+            c = iy * nx + ix
+            ex, ey, ez = column_x[ix] - ox, row_y[iy] - oy, floor[c] - oz
+            square = ex * ex + ey * ey
+            s = np.sqrt(square + ez * ez)
+            within = square <= r2
+            if abs(square - r2) <= 1e-9 * r2:
+                within = np.hypot(ex, ey) <= radius
+            if within and -ez >= cos_cone * s and s <= cutoff:
+                auv[found], cell[found], slant[found] = i, c, s
+                found += 1
+    return auv[:found], cell[:found], slant[:found]

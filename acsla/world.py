@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Protocol
 
 import mujoco
+import numba
 import numpy as np
 from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
@@ -169,7 +170,8 @@ class WorldPhysics(dm_mujoco.Physics):
         # few AUVs, indexing costs more than the maths).
         d = self.data.ptr
         self._ctrl = d.ctrl
-        self._quat = tuple(evenly_spaced(d.qpos, self.qpos_adr + k) for k in range(3, 7))  # views of w, x, y, z
+        self._qpos = d.qpos
+        self._heading_terms = np.empty((2, self.num_auvs))
         self._z = evenly_spaced(d.qpos, self.qpos_adr + 2)
         self._servo_ctrl = {kind: evenly_spaced(d.ctrl, index) for kind, index in self.act.items()}
         self._yaw_clamped = np.zeros(self.num_auvs, dtype=bool)
@@ -255,8 +257,8 @@ class WorldPhysics(dm_mujoco.Physics):
     def auv_headings(self) -> np.ndarray:
         """(N,) yaw of the hull axis, radians, 0 along +x, counter-clockwise: atan2 of the body x
         axis' world y and x, read from the free joint's quaternion (current between mj_steps)."""
-        w, x, y, z = self._quat
-        return np.arctan2(2 * (x * y + w * z), w * w + x * x - y * y - z * z)
+        _heading_terms(self._qpos, self.qpos_adr, self._heading_terms)
+        return np.arctan2(self._heading_terms[0], self._heading_terms[1])  # numpy's, as every result so far
 
     def auv_depths(self) -> np.ndarray:
         return -self._z
@@ -306,39 +308,20 @@ class WorldPhysics(dm_mujoco.Physics):
     def command_yaw(self, rate: np.ndarray) -> None:
         """Split yaw servo: a new setpoint clamps the servo where the velocity servo would (its
         error times kv beyond ±F): damping off, the motor at ±F, until _release_yaw."""
-        self._yaw_target = np.asarray(rate, dtype=float)
-        error = self._yaw_target - self._yaw_rate
-        self._yaw_clamped = self.yaw_gain * np.abs(error) >= self.yaw_torque_limit
-        self._apply_yaw(np.sign(error))
+        _command_yaw(np.asarray(rate, dtype=float), self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
         self._unreleased_steps = 1  # the first refined step tests the release
 
     def _release_yaw(self) -> None:
         """Unclamp every servo whose hull would reach (or pass) its setpoint within the next
         substep at the torque limit: from there the implicit gain holds it, as the velocity
-        servo's own gain takes over once its error falls inside ±F / kv."""
-        error = self._yaw_target - self._yaw_rate
-        direction = np.sign(error)
-        torque = self._yaw_fluid
-        reach = self._clamped_timestep * np.maximum(self.yaw_torque_limit + direction * torque, 0.0) / self.yaw_inertia
-        size = np.abs(error)
-        clamped = self._yaw_clamped
-        clamped &= (size > reach) & (direction == np.sign(self._servo_ctrl["yaw"]))
-        self._apply_yaw(direction)
-        # Refined steps none of the clamped servos can finish in run as one call, with the release
-        # tests skipped that could not have released anything (the same trajectory, fewer Python
-        # calls). The fluid torque opposes the yaw rate and grows with it, so a clamped hull's
-        # yaw acceleration only falls as it closes on its setpoint: `reach` bounds every coming
-        # step's (with a margin for the sway and roll coupling).
-        if clamped.any():
-            soonest = np.min(np.ceil(0.95 * size / np.maximum(reach, 1e-12)) - 1, where=clamped, initial=np.inf)
-            self._unreleased_steps = max(1, int(min(soonest, 1e6)))
-        else:
-            self._unreleased_steps = CLAMPED_REFINE
+        servo's own gain takes over once its error falls inside ±F / kv.
 
-    def _apply_yaw(self, direction: np.ndarray) -> None:
-        clamped = self._yaw_clamped
-        self._yaw_damping[:] = np.where(clamped, 0.0, self.yaw_gain) if self._servos_on else 0.0
-        self._servo_ctrl["yaw"][:] = np.where(clamped, direction * self.yaw_torque_limit / self.yaw_gain, self._yaw_target)
+        Refined steps none of the clamped servos can finish in run as one call, with the release
+        tests skipped that could not have released anything (the same trajectory, fewer Python
+        calls). The fluid torque opposes the yaw rate and grows with it, so a clamped hull's
+        yaw acceleration only falls as it closes on its setpoint: `reach` bounds every coming
+        step's (with a margin for the sway and roll coupling)."""
+        self._unreleased_steps = _release_yaw(self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia, self._clamped_timestep, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
 
     def enable_actuator_group(self, group: int, enabled: bool) -> None:
         """Switch an actuator group on or off; the split yaw servo's damping goes with its group."""
@@ -381,3 +364,55 @@ def make_physics(scenario: Scenario) -> WorldPhysics:
     physics = WorldPhysics.from_xml_string(*world_mjcf(scenario))
     physics.setup(scenario, SeabedMap.from_scenario(scenario))
     return physics
+
+
+# --- the split yaw servo's and the heading's arithmetic, compiled (a control tick's numpy calls
+# on a few AUVs cost more than its physics); each the numpy expression it replaced, operation for
+# operation, so trajectories are the same bits ----------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def _heading_terms(qpos, adr, out):  # pragma: no cover - compiled
+    """atan2's arguments for each hull's yaw from its free joint's quaternion (w, x, y, z)."""
+    for i in range(adr.size):
+        a = adr[i]
+        w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
+        out[0, i] = 2 * (x * y + w * z)
+        out[1, i] = w * w + x * x - y * y - z * z
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_yaw(i, direction, target, gain, limit, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
+    """Servo i clamped: damping off and the motor at ±F; else the damping holds it at its target."""
+    damping[i] = (0.0 if clamped[i] else gain[i]) if servos_on else 0.0
+    ctrl[i] = direction * limit[i] / gain[i] if clamped[i] else target[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _command_yaw(rate, target, yaw_rate, gain, limit, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
+    for i in range(rate.size):
+        target[i] = rate[i]
+        error = target[i] - yaw_rate[i]
+        clamped[i] = gain[i] * abs(error) >= limit[i]
+        _apply_yaw(i, np.sign(error), target, gain, limit, clamped, damping, ctrl, servos_on)
+
+
+@numba.njit(cache=True, nogil=True)
+def _release_yaw(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
+    """WorldPhysics._release_yaw; returns the refined steps that cannot release any servo."""
+    n = target.size
+    soonest = np.inf
+    direction = np.empty(n)
+    for i in range(n):
+        error = target[i] - yaw_rate[i]
+        direction[i] = np.sign(error)
+        reach = timestep * max(limit[i] + direction[i] * fluid[i], 0.0) / inertia[i]
+        size = abs(error)
+        clamped[i] = clamped[i] and size > reach and direction[i] == np.sign(ctrl[i])
+        if clamped[i]:
+            soonest = min(soonest, np.ceil(0.95 * size / max(reach, 1e-12)) - 1)
+    any_clamped = False
+    for i in range(n):
+        _apply_yaw(i, direction[i], target, gain, limit, clamped, damping, ctrl, servos_on)
+        any_clamped = any_clamped or clamped[i]
+    if any_clamped:
+        return max(1, int(min(soonest, 1e6)))
+    return CLAMPED_REFINE

@@ -2,6 +2,7 @@
 import mujoco
 import numpy as np
 import pytest
+from reference_tracer import NumpyTracer
 
 from acsla import seabed_rays
 from acsla.grid import cell_index
@@ -322,7 +323,7 @@ def test_traced_cast_equals_mujoco_mesh_cast(name):
         assert counts["other geoms"] > 10
 
 
-def test_box_tables_hold_the_max_over_their_boxes():
+def test_box_tables_and_blocks_hold_the_max_over_their_boxes():
     rng = np.random.default_rng(0)
     for shape in [(21, 41), (7, 3), (2, 2), (40, 9)]:
         depths = rng.uniform(5, 15, shape)
@@ -334,6 +335,11 @@ def test_box_tables_hold_the_max_over_their_boxes():
             lx, ly = rng.integers(0, levels, 2)
             y, x = rng.integers(0, rows), rng.integers(0, cols)
             np.testing.assert_array_equal(boxes[lx, ly, y, x], values[y : y + (1 << ly), x : x + (1 << lx)].reshape(-1, q).max(axis=0))
+        blocks = seabed_rays._block_bounds(depths)  # the coarse pre-pass: each block's max, edge blocks clipped
+        b = seabed_rays.BLOCK
+        assert blocks.shape == (-(-rows // b), -(-cols // b), q)
+        for by, bx in np.ndindex(blocks.shape[:2]):
+            np.testing.assert_array_equal(blocks[by, bx], values[by * b : (by + 1) * b, bx * b : (bx + 1) * b].reshape(-1, q).max(axis=0))
 
 
 def test_tracer_first_hit_equals_a_dense_search():
@@ -359,6 +365,38 @@ def test_tracer_first_hit_equals_a_dense_search():
         s_hit = s[crossed[0]] if crossed.size else 1.0
         length = np.linalg.norm(delta[k])
         assert s_hit - 1e-5 - 1e-9 <= dist[k] / length <= s_hit + 1e-9, k
+
+
+def test_compiled_tracer_equals_the_numpy_tracer_byte_for_byte():
+    """The kernel against the numpy form it replaced (tests/reference_tracer.py), on random rough
+    terrain (segments from outside the grid, from under the surface, vertical, along grid lines
+    and diagonals, and zero-length ones) and on the shipped terrains' sonar scans: the same bits,
+    so that every scan and table is the one the numpy tracer gave."""
+    rng = np.random.default_rng(7)
+    seabed = SeabedMap(rng.uniform(4.0, 9.0, (9, 13)), (12.0, 6.0))
+    n = 3000
+    ends_xy = rng.uniform([0, 0], [12, 6], (n, 2))
+    ends_xy[:300] = np.round(ends_xy[:300])  # on grid points: crossings through the corners
+    ends = np.column_stack([ends_xy, seabed.floor_z(ends_xy[:, 0], ends_xy[:, 1])])
+    origins = np.column_stack([rng.uniform(-3, 15, n), rng.uniform(-3, 9, n), rng.uniform(-9.5, -1.0, n)])
+    origins[:100, :2] = ends[:100, :2]  # vertical
+    origins[100:200, 1] = ends[100:200, 1]  # along a grid row
+    origins[200:300, :2] = ends[200:300, :2] + rng.uniform(-3, 3, (100, 1)) * [1.0, 0.5]  # along a diagonal
+    origins[300:320] = ends[300:320]  # zero length
+    cases = [(seabed, origins, ends)]
+    for name in ("paper", "rocky", "trench", "seamount"):
+        w = World(load_scenario(name, {"num_auvs": 8, "team.start.within_communication": False}), seed=2)
+        for _ in range(3):
+            w.advance(rng.uniform(-0.5, 0.5, w.num_auvs))
+            o = w.physics.sonar_origins()
+            auv, cell = w.sonar.candidates(o)
+            cases.append((w.seabed, o[auv], w.sonar.cell_points[cell]))
+    for bed, o, e in cases:
+        got = seabed_rays.SeabedTracer(bed).first_hit(o, e)
+        want = NumpyTracer(bed).first_hit(o, e)
+        assert got.dtype == want.dtype and got.shape == want.shape
+        assert got.tobytes() == want.tobytes(), np.flatnonzero(got != want)[:10]
+    assert seabed_rays.SeabedTracer(seabed).first_hit(np.zeros((0, 3)), np.zeros((0, 3))).shape == (0,)
 
 
 @pytest.mark.parametrize("overrides", [{}, {"region.size": [40.0, 20.0], "region.cells": [37, 13]}, {"team.sensing_radius": 3.3, "sonar.cone_half_angle_deg": 40.0}])
