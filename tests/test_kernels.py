@@ -1,0 +1,73 @@
+"""The control ticks' compiled kernels against the numpy expressions they replaced, byte for byte
+on random states: trajectories (and every table measured before them) depend on these bits."""
+import numpy as np
+
+from acsla import world as W
+from acsla.autopilot import _setpoints, wrap
+
+
+def same(a, b) -> bool:
+    return np.asarray(a).tobytes() == np.asarray(b).tobytes()
+
+
+def test_setpoints_equal_the_numpy_form():
+    rng = np.random.default_rng(0)
+    for n in (1, 4, 7, 32):
+        for _ in range(200):
+            nominal, heading = rng.uniform(-4, 4, n), rng.uniform(-4, 4, n)
+            depth, active = rng.uniform(0, 12, n), rng.random(n) < 0.8
+            ttg, max_rate, speed, goal, gain, heave_max = rng.uniform(0.05, 2), rng.uniform(0.1, 1), rng.uniform(0, 2), rng.uniform(2, 8), rng.uniform(0.1, 2), rng.uniform(0.1, 1)
+            out = np.empty((3, n))
+            _setpoints(nominal, heading, depth, active, ttg, max_rate, speed, goal, gain, heave_max, out)
+            yaw = np.minimum(np.maximum(wrap(nominal - heading) / ttg, -max_rate), max_rate)
+            heave = np.minimum(np.maximum(gain * (depth - goal), -heave_max), heave_max)
+            assert same(out[0], np.where(active, speed, 0.0)) and same(out[1], np.where(active, yaw, 0.0)) and same(out[2], heave)
+
+
+def test_heading_terms_equal_the_numpy_form():
+    rng = np.random.default_rng(1)
+    qpos = rng.normal(size=7 * 9)
+    adr = np.arange(9) * 7
+    out = np.empty((2, 9))
+    W._heading_terms(qpos, adr, out)
+    w, x, y, z = (qpos[adr + k] for k in range(3, 7))
+    assert same(out[0], 2 * (x * y + w * z)) and same(out[1], w * w + x * x - y * y - z * z)
+
+
+def numpy_release(target, yaw_rate, fluid, gain, limit, inertia, dt, clamped, ctrl, servos_on):
+    """WorldPhysics._release_yaw and _apply_yaw as numpy expressions (the form before the kernel)."""
+    error = target - yaw_rate
+    direction = np.sign(error)
+    reach = dt * np.maximum(limit + direction * fluid, 0.0) / inertia
+    size = np.abs(error)
+    clamped = clamped & (size > reach) & (direction == np.sign(ctrl))
+    damping = np.where(clamped, 0.0, gain) if servos_on else np.zeros_like(gain)
+    ctrl = np.where(clamped, direction * limit / gain, target)
+    if clamped.any():
+        soonest = np.min(np.ceil(0.95 * size / np.maximum(reach, 1e-12)) - 1, where=clamped, initial=np.inf)
+        steps = max(1, int(min(soonest, 1e6)))
+    else:
+        steps = W.CLAMPED_REFINE
+    return clamped, damping, ctrl, steps
+
+
+def test_yaw_servo_kernels_equal_the_numpy_form():
+    rng = np.random.default_rng(2)
+    for n in (1, 4, 16):
+        for trial in range(300):
+            gain, limit, inertia = rng.uniform(100, 3000, n), rng.uniform(5, 50, n), rng.uniform(0.2, 3, n)
+            yaw_rate, fluid = rng.normal(0, 0.3, n), rng.normal(0, 10, n)
+            rate = rng.normal(0, 0.3, n)
+            rate[: n // 2] = yaw_rate[: n // 2]  # some already at their setpoint: sign(0)
+            servos_on = bool(trial % 5)
+            target, clamped, damping, ctrl = np.zeros(n), np.zeros(n, bool), np.zeros(n), np.zeros(n)
+            W._command_yaw(rate, target, yaw_rate, gain, limit, clamped, damping, ctrl, servos_on)
+            error = rate - yaw_rate
+            want_clamped = gain * np.abs(error) >= limit
+            assert same(target, rate) and same(clamped, want_clamped)
+            assert same(damping, np.where(want_clamped, 0.0, gain) if servos_on else np.zeros(n))
+            assert same(ctrl, np.where(want_clamped, np.sign(error) * limit / gain, rate))
+            yaw_rate = yaw_rate + rng.normal(0, 0.05, n)  # a refined step later
+            want = numpy_release(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped.copy(), ctrl.copy(), servos_on)
+            steps = W._release_yaw(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, damping, ctrl, servos_on)
+            assert same(clamped, want[0]) and same(damping, want[1]) and same(ctrl, want[2]) and steps == want[3]
