@@ -22,6 +22,7 @@ order, the order of the dense formulas (so the results are the same bits).
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from acsla.belief import probability
@@ -142,28 +143,21 @@ class TeamBelief:
         links = self.links(heard)
         others = links.others
         self.heard_others = others, links.real
-        their_stamps = self.stamp[others]  # (N, K, C), after Rule 1
         if self.mode == "consensus":
-            self._consensus(q, heard, links, their_stamps)
+            self._consensus(q, heard, links)
         elif self.n <= DENSE_SUM_UP_TO:  # small teams: whole arrays beat the bookkeeping
             self._exact_once_dense(q, observed, heard, step)
         else:
             self._exact_once(q, observed, heard, step)
         # Rule 2: the newest stamp among the neighbours that took part (a padded slot is i itself)
         if others.shape[1]:
-            self.stamp = np.maximum(self.stamp, their_stamps.max(axis=1))
+            self.stamp = _newest_stamps(self.stamp, others)
 
-    def _consensus(self, q: np.ndarray, heard: np.ndarray, links: Links, their_stamps: np.ndarray) -> None:
+    def _consensus(self, q: np.ndarray, heard: np.ndarray, links: Links) -> None:
         L = self.L + heard_sum(heard, q, links.weights)  # formula 13, own increment included (i in N_i)
         if links.others.shape[1]:
-            # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal; a
-            # padded slot is i itself, whose difference is 0. In place, the products in the
-            # dense formula's order: (1/N) * (differ * (L_j - L_i)).
-            mixed = L[links.others]
-            mixed -= L[:, None, :]
-            mixed *= their_stamps != self.stamp[:, None, :]
-            mixed *= 1.0 / self.n
-            L += mixed.sum(axis=1)
+            # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal
+            L = _mix(L, self.stamp, links.others, 1.0 / self.n)
         self.L = _clamp(L, self.l_max)
 
     def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
@@ -205,3 +199,38 @@ class TeamBelief:
         change[holder, rank[holder, origin]] = new - held
         fresh = change.sum(axis=1)  # in slot order, as the dense sum over originators
         self.L = _clamp(self.L + fresh, self.l_max)
+
+
+# --- formula 14 and Rule 2 over the heard links, compiled: (links x cells) work without the
+# (N, K, C) temporaries that cost 80 MB a step for 32 AUVs on 10,000 cells; each sum in the
+# order the numpy form took (over the K slots in turn), so the maps are the same bits --------
+@numba.njit(cache=True, nogil=True)
+def _mix(L, stamp, others, weight):  # pragma: no cover - compiled
+    """L_i + sum over i's slots k of weight * (differ * (L_o - L_i)), o = others[i, k] (a padded
+    slot is i itself: a zero term, added as the numpy form added it)."""
+    n, k = others.shape
+    c = L.shape[1]
+    out = np.empty_like(L)
+    total = np.empty(c)
+    for i in range(n):
+        for slot in range(k):  # slot by slot over the cells: each cell's sum in slot order
+            o = others[i, slot]
+            for cell in range(c):
+                term = (L[o, cell] - L[i, cell]) * (1.0 if stamp[o, cell] != stamp[i, cell] else 0.0) * weight
+                total[cell] = term if slot == 0 else total[cell] + term
+        for cell in range(c):
+            out[i, cell] = L[i, cell] + total[cell]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _newest_stamps(stamp, others):  # pragma: no cover - compiled
+    """Rule 2: each AUV's stamp per cell, or a slot's newer one."""
+    n, k = others.shape
+    out = stamp.copy()
+    for i in range(n):
+        for slot in range(k):
+            o = others[i, slot]
+            for cell in range(stamp.shape[1]):
+                out[i, cell] = max(out[i, cell], stamp[o, cell])
+    return out
