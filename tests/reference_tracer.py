@@ -6,22 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from acsla.seabed import SeabedMap
-from acsla.seabed_rays import CERTAIN, START_MARGIN, _box_tables
+from acsla.seabed_rays import CERTAIN, START_MARGIN, SeabedTracer
 
 
-class NumpyTracer:
+class NumpyTracer(SeabedTracer):
     """First intersections of many segments with one seabed, vectorised over the segments: one
     bound pass, then one ragged trace of all remaining segments (the breakpoints of each as one
-    flat array, reduced per segment)."""
-
-    def __init__(self, seabed: SeabedMap):
-        self.ny, self.nx = seabed.shape
-        self._per_grid = 1.0 / np.array(seabed.spacing)
-        self._top = np.array([self.nx - 1, self.ny - 1], dtype=float)
-        self._depth = np.ascontiguousarray(seabed.depths, dtype=float).ravel()  # row-major, positive down
-        self._highest = -seabed.min_depth  # z of the shallowest point
-        self._tables, self._levels = _box_tables(seabed.depths)
+    flat array, reduced per segment). The grid's tables are the kernel's (SeabedTracer's)."""
 
     def first_hit(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """(M,) distance from each origin to the segment's first point on the seabed.
