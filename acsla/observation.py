@@ -45,16 +45,15 @@ class _EgoTables:
         self.undecided = (counts % (self.k + 1) > 0).astype(np.float32)
         self.inside = ((counts // (self.k + 1)) / self.k).astype(np.float32)  # as the mean of k ones and zeros
         self.axes = np.empty((n, 2, 2))  # [i, 0]: ahead (cos, sin), [i, 1]: left (-sin, cos)
-        self.samples = np.empty((n, s * s, self.k))  # each view cell's samples of 4P(1-P), for k >= 8
-        self.counts = np.empty((n, s, s), dtype=np.intp)
+        self.samples = np.empty((n, s * s, self.k) if self.k >= 8 else (n, 1, 1))  # each view cell's samples of 4P(1-P), for k >= 8
 
 
 @numba.njit(cache=True, nogil=True)
-def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, sequential, out, samples, counts):  # pragma: no cover - compiled
+def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, sequential, undecided, inside, out, samples):  # pragma: no cover - compiled
     """Per view cell of each AUV: its m x m samples' mean 4P(1-P) (0 outside the region) into
     out[:, 0] when k < 8 (np.mean's order there: one sample after the other), every sample into
-    `samples` otherwise (np.mean's tree order is left to numpy); and the count undecided +
-    (k + 1) inside. A sample (a, b) of view cell (row, col) sits at x + ahead cos - left sin,
+    `samples` otherwise (np.mean's tree order is left to numpy); and from the count undecided +
+    (k + 1) inside, the undecided and inside channels (out[:, 1], out[:, 2]) by table. A sample (a, b) of view cell (row, col) sits at x + ahead cos - left sin,
     y + ahead sin + left cos, each a sum of a per-row and a per-column term (ahead =
     offsets[a, row], left = offsets[b, col]), formed in that order."""
     n = xy.shape[0]
@@ -88,11 +87,13 @@ def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, seque
                             total = value
                         else:
                             total += value
-                        samples[i, row * s + col, j] = value
+                        if not sequential:
+                            samples[i, row * s + col, j] = value
                         j += 1
                 if sequential:
                     out[i, 0, row, col] = total / k
-                counts[i, row, col] = count
+                out[i, 1, row, col] = undecided[count]
+                out[i, 2, row, col] = inside[count]
 
 
 class ObservationBuilder:
@@ -178,11 +179,9 @@ class ObservationBuilder:
         axes[:, 1, 1] = axes[:, 0, 0]
         out = np.empty((n, 4, s, s), dtype=np.float32)
         sequential = t.k < 8
-        _ego_samples(np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(xy, dtype=float), axes, self.ego_offsets, self.cell_size, self.nx, self.ny, float(self.p_minus), float(self.p_plus), sequential, out, t.samples, t.counts)
+        _ego_samples(np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(xy, dtype=float), axes, self.ego_offsets, self.cell_size, self.nx, self.ny, float(self.p_minus), float(self.p_plus), sequential, t.undecided, t.inside, out, t.samples)
         if not sequential:  # np.mean adds 8 or more in a tree: take the mean the same way
             out[:, 0] = t.samples.mean(-1).reshape(n, s, s)
-        np.take(t.undecided, t.counts, out=out[:, 1])
-        np.take(t.inside, t.counts, out=out[:, 2])
         out[:, 3] = self._teammates(rel, real, axes)
         return out
 
@@ -193,16 +192,38 @@ class ObservationBuilder:
         n, s = len(rel), self.ego_cells
         if rel.shape[1] == 0:
             return np.zeros((n, s, s))
-        rel = np.where(real[..., None], rel, self._far_ego)  # padding: far away, in any frame
-        # [i, k, 0]: the heard AUV's place ahead of i, x cos + y sin; [i, k, 1]: to its left, -x sin + y cos
-        products = rel[:, :, None, :] * axes[:, None]
-        place = products[..., 0] + products[..., 1]
-        offsets = self.ego_centres - place[..., None]  # (N, K, 2, S): per row ahead, per column left
-        offsets *= offsets
-        # exp(-(a + b) / 2σ²) with the sign on the divisor (the same bits)
-        exponent = offsets[:, :, 0, :, None] + offsets[:, :, 1, None, :]
-        exponent /= -(2 * self.neighbour_sigma**2)
-        shown = exponent.max(axis=1) >= float32_zero_below(rel.shape[1])
+        exponent, shown = _teammate_exponents(np.ascontiguousarray(rel, dtype=float), real, axes, self.ego_centres, float(self._far_ego), -(2 * self.neighbour_sigma**2), float32_zero_below(rel.shape[1]))
         bumps = np.zeros_like(exponent)
-        np.exp(exponent, out=bumps, where=shown[:, None])
+        np.exp(exponent, out=bumps, where=shown[:, None])  # numpy's exp, as every result so far
         return bumps.sum(axis=1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _teammate_exponents(rel, real, axes, centres, far, divisor, zero_below):  # pragma: no cover - compiled
+    """The exponents of the heard teammates' bumps on each view, (N, K, S, S), and (N, S, S)
+    where some bump can reach float32. A padding slot sits `far` away in any frame. The heard
+    AUV's place ahead of i is x cos + y sin, to its left -x sin + y cos; a view cell's exponent is
+    ((c_row - ahead)^2 + (c_col - left)^2) / divisor, the sign on the divisor (the same bits as
+    -(...) / 2σ²)."""
+    n, k = rel.shape[0], rel.shape[1]
+    s = centres.size
+    exponent = np.empty((n, k, s, s))
+    shown = np.zeros((n, s, s), dtype=np.bool_)
+    rows, cols = np.empty(s), np.empty(s)
+    for i in range(n):
+        for slot in range(k):
+            x, y = (rel[i, slot, 0], rel[i, slot, 1]) if real[i, slot] else (far, far)
+            ahead = x * axes[i, 0, 0] + y * axes[i, 0, 1]
+            left = x * axes[i, 1, 0] + y * axes[i, 1, 1]
+            for r in range(s):
+                d = centres[r] - ahead
+                rows[r] = d * d
+                d = centres[r] - left
+                cols[r] = d * d
+            for r in range(s):
+                for c in range(s):
+                    e = (rows[r] + cols[c]) / divisor
+                    exponent[i, slot, r, c] = e
+                    if e >= zero_below:
+                        shown[i, r, c] = True
+    return exponent, shown
