@@ -9,7 +9,7 @@ from packaging.specifiers import SpecifierSet
 
 from acsla import paths
 
-BOUNDED = ("mujoco", "dm-control", "torch", "torchrl", "tensordict")
+BOUNDED = ("mujoco", "dm-control", "torch", "torchrl", "tensordict", "numba")
 
 
 def _requirements() -> dict[str, Requirement]:
