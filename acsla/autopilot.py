@@ -132,8 +132,17 @@ class LineOfSight:
 
     def heading_change(self, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """Δψ per AUV that steers towards the look-ahead point on its current route leg."""
+        aims = self.aim_points(xy)
         desired = np.empty(len(self.routes))
-        for i, route in enumerate(self.routes):  # a loop over AUVs (<= 8), not over cells
+        for i, aim in enumerate(aims):  # scalar arctan2 per AUV, as it always was (the same bits)
+            desired[i] = np.arctan2(aim[1] - xy[i, 1], aim[0] - xy[i, 0])
+        return wrap(desired - heading)
+
+    def aim_points(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) look-ahead points on each AUV's current leg, after passing the waypoints reached
+        (this advances the guide: call it once per decision step)."""
+        aims = np.empty((len(self.routes), 2))
+        for i, route in enumerate(self.routes):  # a loop over AUVs, not over cells
             target = route[self.index[i]]
             if np.linalg.norm(target - xy[i]) < self.acceptance:
                 self.previous[i] = target
@@ -144,12 +153,34 @@ class LineOfSight:
             leg = target - start
             length = np.linalg.norm(leg)
             if length < 1e-9:
-                aim = target
+                aims[i] = target
             else:
                 along = np.clip(np.dot(xy[i] - start, leg) / length, 0.0, length)
-                aim = start + leg / length * min(along + self.lookahead, length)
-            desired[i] = np.arctan2(aim[1] - xy[i, 1], aim[0] - xy[i, 0])
-        return wrap(desired - heading)
+                aims[i] = start + leg / length * min(along + self.lookahead, length)
+        return aims
+
+    def ahead(self, aims: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+        """The next `length` metres of each route from its aim point, up to the route's end (not
+        into another lap): (N, M, 2) polyline vertices and (N, M) bool, False past a route's last
+        vertex (M = 2 + the most waypoints any route has ahead)."""
+        lines = []
+        for i, route in enumerate(self.routes):
+            points, left = [aims[i]], length
+            for waypoint in route[self.index[i]:]:
+                step = float(np.linalg.norm(waypoint - points[-1]))
+                if step >= left:
+                    points.append(points[-1] + (waypoint - points[-1]) * (left / step))
+                    break
+                points.append(waypoint)
+                left -= step
+            lines.append(points)
+        m = max(len(p) for p in lines)
+        vertices, real = np.zeros((len(lines), m, 2)), np.zeros((len(lines), m), dtype=bool)
+        for i, points in enumerate(lines):
+            vertices[i, : len(points)] = points
+            vertices[i, len(points):] = points[-1]
+            real[i, : len(points)] = True
+        return vertices, real
 
 
 def lane_routes(scenario: Scenario, lanes: np.ndarray | None = None) -> list[np.ndarray]:

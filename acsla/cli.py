@@ -53,10 +53,12 @@ def _check_policy(name: str, known, scenario=None) -> None:
         from acsla.learning.common import load_policy
         from acsla.task import CooperativeSearch
 
+        from acsla.searchers import scenario_for
+
         try:
             policy = load_policy(name)
             if scenario is not None:
-                policy.reset(CooperativeSearch(scenario))
+                policy.reset(CooperativeSearch(scenario_for(name, scenario)))
         except (CheckpointError, ValueError) as err:
             raise ConfigError("--policy", f"{name}: {err}" if name not in str(err) else str(err)) from None
         return
@@ -141,7 +143,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from acsla.policies import POLICIES
     from acsla.render import VideoOptions, render_mission
     from acsla.scenario import load_scenario
-    from acsla.searchers import make_searcher
+    from acsla.searchers import make_searcher, scenario_for
     from acsla.task import CooperativeSearch
 
     scenario = _load(args)
@@ -159,7 +161,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         routes = args.route * (n if len(args.route) == 1 else 1)
         scenario = load_scenario(scenario, {"mission.waypoints": [[list(p) for p in r] for r in routes]})
     options.check(scenario.team.num_auvs)
-    task = CooperativeSearch(scenario, seed=args.seed)
+    task = CooperativeSearch(scenario_for(args.policy, scenario), seed=args.seed)
     policy = make_searcher(args.policy, np.random.default_rng(scenario.seed if args.seed is None else args.seed))
     frames = render_mission(task, policy, Path(args.out), options, snapshot=args.snapshot, progress=not args.no_progress)
     seconds = frames / options.fps

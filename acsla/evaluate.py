@@ -27,7 +27,7 @@ import numpy as np
 from acsla.config import ConfigError, differences
 from acsla.curves import STAGING, Curves, consolidate, stage
 from acsla.policies import OWN_FIELDS
-from acsla.scenario import as_recorded, with_defaults
+from acsla.scenario import ROUTE_FIELDS, as_recorded, with_defaults
 
 SWEPT = (("team", "num_auvs"), ("targets", "count"))  # set per episode (KEY), not per folder
 METRICS = ("search_time", "hit_k_max", "steps_to_all_targets", "accuracy", "exact", "recall", "false_declarations", "collisions", "final_entropy")
@@ -105,10 +105,10 @@ def play(env, policy, seed: int, on_step: Callable[[], None] | None = None) -> d
 def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
     """One seeded episode; returns its metrics, its entropy curve and, if asked, the final team map."""
     from acsla.metrics import team_map
-    from acsla.searchers import make_searcher
+    from acsla.searchers import make_searcher, own_overrides
     from acsla.task import make_env
 
-    config = (json.dumps(job.scenario, sort_keys=True), job.targets, job.num_auvs)
+    config = (json.dumps(job.scenario, sort_keys=True), job.targets, job.num_auvs, tuple(own_overrides(job.policy).items()))
     env = _ENVS.get(config)
     if env is None:
         env = _ENVS[config] = make_env(job_scenario(job))
@@ -124,11 +124,13 @@ def run_episode(job: Job, keep_map: bool = False) -> dict[str, Any]:
 
 
 def job_scenario(job: Job):
-    """The job's scenario with its target count and team size (validated again)."""
+    """The job's scenario with its target count and team size, and the fields its policy brings
+    (searchers.own_overrides), validated again."""
     from acsla.config import apply_overrides, build
     from acsla.scenario import Scenario
+    from acsla.searchers import own_overrides
 
-    data = apply_overrides(copy.deepcopy(job.scenario), Scenario, {"targets.count": job.targets, "team.num_auvs": job.num_auvs})
+    data = apply_overrides(copy.deepcopy(job.scenario), Scenario, {"targets.count": job.targets, "team.num_auvs": job.num_auvs, **own_overrides(job.policy)})
     return build(Scenario, data)
 
 
@@ -168,10 +170,10 @@ def same_setup(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None
 
 def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> list[str]:
     """The dotted fields in which two recorded scenarios differ, as same_setup compares them (so
-    that a refused resume can name them)."""
+    that a refused resume can name them). The route fields are each trained policy's own."""
     a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
     unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
-    for section, name in [*SWEPT, *(("planners", n) for n in unused)]:
+    for section, name in [*SWEPT, *(("planners", n) for n in unused), *(("observation", n) for n in ROUTE_FIELDS)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)
     return differences(a, b)

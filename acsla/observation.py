@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -21,6 +22,16 @@ def gaussian_bumps(centres: np.ndarray, grid_x: np.ndarray, grid_y: np.ndarray, 
 
 
 EGO_CHANNELS = ("uncertainty", "undecided", "inside", "teammates")
+ROUTE_CHANNEL = "route"  # the fifth, with observation.route
+
+
+@dataclass(frozen=True)
+class RouteView:
+    """How the survey plan is drawn on the egocentric view (scenario.Observation.route_*)."""
+
+    length: float  # m of route shown
+    width: float  # m, the line's Gaussian sigma
+    fade: float  # the value falls from 1 to 1 - fade along `length`
 
 # A bump placed this far (in sigmas) from every grid point is exp(-(50^2)/2) = 0.0 exactly: slots
 # that must not show (padding, out of range) go there instead of being masked after the exp.
@@ -99,7 +110,7 @@ def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, seque
 class ObservationBuilder:
     """Builds the per-AUV observation dict for one team; arrays are float32, leading axis N."""
 
-    def __init__(self, cells: tuple[int, int], cell_size: tuple[float, float], comm_radius: float, position_sigma: float, neighbour_sigma: float, ego_cells: int = 25, ego_resolution: float = 2.0, thresholds: tuple[float, float] = (0.01, 0.99)):
+    def __init__(self, cells: tuple[int, int], cell_size: tuple[float, float], comm_radius: float, position_sigma: float, neighbour_sigma: float, ego_cells: int = 25, ego_resolution: float = 2.0, thresholds: tuple[float, float] = (0.01, 0.99), route: RouteView | None = None):
         self.nx, self.ny = cells
         self.cell_size = np.asarray(cell_size, dtype=float)
         self.centres_x = (np.arange(self.nx) + 0.5) * cell_size[0]
@@ -128,19 +139,23 @@ class ObservationBuilder:
         self._far_cooperation = np.abs(offsets).max() + FAR_SIGMAS * self.neighbour_sigma
         self._far_ego = math.sqrt(2.0) * (np.abs(centres).max() + FAR_SIGMAS * self.neighbour_sigma)  # far in every frame
         self._ego_tables: dict[int, _EgoTables] = {}
+        self.route = route
+        self.channels = EGO_CHANNELS + ((ROUTE_CHANNEL,) if route is not None else ())
 
     @property
     def ego_shape(self) -> tuple[int, int, int]:
-        return len(EGO_CHANNELS), self.ego_cells, self.ego_cells
+        return len(self.channels), self.ego_cells, self.ego_cells
 
     @property
     def cooperation_shape(self) -> tuple[int, int]:
         return 2 * self.half, 2 * self.half
 
-    def build(self, P: np.ndarray, positions: np.ndarray, headings: np.ndarray, heard: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def build(self, P: np.ndarray, positions: np.ndarray, headings: np.ndarray, heard: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None = None, route: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """`heard` [i, j]: AUV i heard AUV j this step; only those appear on i's cooperation map
         (an AUV knows where the others are from their messages). `table`: fusion's heard_table of
-        the heard others (padded with i itself), if the caller has it."""
+        the heard others (padded with i itself), if the caller has it. `route`: each AUV's plan
+        ahead as (N, M, 2) polyline vertices and (N, M) bool (False: past its end; a row with
+        fewer than two shows nothing), required when the builder draws the route."""
         n = len(positions)
         xy = positions[:, :2]
         position = gaussian_bumps(xy, self.centres_x, self.centres_y, self.position_sigma)
@@ -154,6 +169,10 @@ class ObservationBuilder:
         bumps = gaussian_bumps(placed.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
         cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
         ego = self.egocentric(P, xy, headings, rel, real)
+        if self.route is not None:
+            if route is None:
+                raise ValueError("this observation draws the survey route (observation.route): build() needs `route`")
+            ego = np.concatenate([ego, self.route_view(*route, xy, self._ego_tables[n].axes)[:, None]], axis=1)
         heading = self._ego_tables[n].axes[:, 0, ::-1].astype(np.float32)  # sin, cos of the headings
         return {
             "belief": P.reshape(n, self.ny, self.nx).astype(np.float32),
@@ -184,6 +203,29 @@ class ObservationBuilder:
             out[:, 0] = t.samples.mean(-1).reshape(n, s, s)
         out[:, 3] = self._teammates(rel, real, axes)
         return out
+
+    def route_view(self, vertices: np.ndarray, real: np.ndarray, xy: np.ndarray, axes: np.ndarray) -> np.ndarray:
+        """(N, S, S) float32: per view cell, exp(-d^2 / 2 width^2) (1 - fade s / length), d its
+        distance to the polyline and s the route's length to the nearest point on it. Few
+        segments and 625 cells per AUV: plain numpy."""
+        r = self.route
+        c = self.ego_centres
+        if vertices.shape[1] < 2:
+            return np.zeros((len(xy), len(c), len(c)), dtype=np.float32)
+        points = xy[:, None, None, :] + c[None, :, None, None] * axes[:, None, None, 0, :] + c[None, None, :, None] * axes[:, None, None, 1, :]
+        a, leg = vertices[:, :-1], np.diff(vertices, axis=1)  # (N, M - 1, 2)
+        length2 = (leg**2).sum(-1)
+        lengths = np.sqrt(length2)
+        start = np.cumsum(lengths, axis=1) - lengths  # the route's length at each segment's start
+        rel = points[:, None] - a[:, :, None, None, :]  # (N, M - 1, S, S, 2)
+        t = np.clip((rel * leg[:, :, None, None, :]).sum(-1) / np.maximum(length2, 1e-12)[:, :, None, None], 0.0, 1.0)
+        d2 = ((rel - t[..., None] * leg[:, :, None, None, :]) ** 2).sum(-1)
+        d2 = np.where((real[:, 1:] & real[:, :-1])[:, :, None, None], d2, np.inf)
+        nearest = d2.argmin(axis=1)[:, None]  # (N, 1, S, S)
+        d2 = np.take_along_axis(d2, nearest, 1)[:, 0]
+        s = np.take_along_axis(start[:, :, None, None] + t * lengths[:, :, None, None], nearest, 1)[:, 0]
+        value = np.exp(-d2 / (2 * r.width**2)) * (1 - r.fade * np.minimum(s / r.length, 1.0))
+        return value.astype(np.float32)
 
     def _teammates(self, rel: np.ndarray, real: np.ndarray, axes: np.ndarray) -> np.ndarray:
         """(N, S, S) float64: the sum of the heard teammates' bumps on the view, in ascending j

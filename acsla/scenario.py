@@ -16,6 +16,10 @@ import numpy as np
 from acsla import paths
 from acsla.config import ConfigError, apply_overrides, build, read_yaml, require_positive, to_dict
 
+# The survey route's fields (Observation.route*) belong to a trained policy, not to the world: a
+# policy flies with the values it was trained with (acsla.searchers.scenario_for), and no baseline
+# reads them, so a results folder does not compare them.
+ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade")
 MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
 HULL_MAX_TURN_RATE_DEG = 32.0  # deg/s the hull sustains at its 40 N·m yaw limit (models/auv; tested)
@@ -347,9 +351,21 @@ class Observation:
     # same pattern wherever the AUV is.
     ego_cells: int = 25  # the view is ego_cells x ego_cells
     ego_resolution: float = 2.0  # m per view cell (25 x 2 m sees the whole 25 m region from anywhere)
+    # The survey plan as a fifth egocentric channel (beyond the paper; false: the four channels):
+    # the next route_length metres of the AUV's own lawnmower lanes (acsla/lanes.py) from the point
+    # its line-of-sight guidance aims at, a line route_width m wide (Gaussian sigma) fading by
+    # route_fade along it, so the direction of travel shows; empty once its lanes are flown (when
+    # planners.lawnmower_reacquire). A reactive policy then knows its lane and where along the
+    # route it is, which the map alone does not tell.
+    route: bool = False
+    route_length: float = 12.0  # m of route shown ahead of the aim point
+    route_width: float = 1.0  # m, the line's Gaussian sigma
+    route_fade: float = 0.7  # the line's value falls from 1 at the aim point to 1 - route_fade at route_length
 
     def check(self, prefix: str) -> None:
-        _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma, ego_cells=self.ego_cells, ego_resolution=self.ego_resolution)
+        _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma, ego_cells=self.ego_cells, ego_resolution=self.ego_resolution, route_length=self.route_length, route_width=self.route_width)
+        if not 0 <= self.route_fade < 1:
+            raise ConfigError(f"{prefix}.route_fade", f"must be in [0, 1), got {self.route_fade}")
 
 
 @dataclass(frozen=True)

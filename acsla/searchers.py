@@ -3,6 +3,9 @@ acsla.policies, or a trained policy from a checkpoint file. acsla.policies sits 
 layer and does not know it exists; this is where the two meet."""
 from __future__ import annotations
 
+import functools
+from typing import Any
+
 import numpy as np
 
 from acsla.policies import Policy, make_policy
@@ -20,3 +23,24 @@ def make_searcher(name: str, rng: np.random.Generator) -> Policy:
 
         return load_policy(name)
     return make_policy(name, rng)
+
+
+@functools.lru_cache(maxsize=64)
+def _route_of(name: str) -> tuple[tuple[str, Any], ...]:
+    from acsla.learning.common import trained_route
+
+    return tuple(trained_route(name).items())
+
+
+def own_overrides(name: str) -> dict[str, Any]:
+    """The scenario fields a searcher brings with it: a trained policy's observation.route*
+    (what its networks were trained to read); none for a baseline."""
+    return dict(_route_of(name)) if is_checkpoint(name) else {}
+
+
+def scenario_for(name: str, scenario):
+    """`scenario` as searcher `name` flies it (with its own_overrides)."""
+    from acsla.scenario import load_scenario
+
+    own = own_overrides(name)
+    return load_scenario(scenario, own) if own else scenario

@@ -21,7 +21,8 @@ from acsla.belief import CellwiseCache, log_odds, probability, scan_increments
 from acsla.fusion import TeamBelief, neighbours
 from acsla.grid import cells_clear_of
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
-from acsla.observation import ObservationBuilder
+from acsla.lanes import survey_guide
+from acsla.observation import ObservationBuilder, RouteView
 from acsla.scenario import Scenario, load_scenario
 from acsla.simulation import World
 from acsla.sonar import SonarScan, detection_probabilities
@@ -68,7 +69,10 @@ class CooperativeSearch(base.Task):
         b = scenario.belief
         self.belief = TeamBelief(self.num_auvs, self.num_cells, scenario.fusion.mode, b.l_max, prior_log_odds(scenario))
         obs = scenario.observation
-        self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma, obs.ego_cells, obs.ego_resolution, (b.p_minus, b.p_plus))
+        route = RouteView(obs.route_length, obs.route_width, obs.route_fade) if obs.route else None
+        self.observer = ObservationBuilder(scenario.region.cells, scenario.region.cell_size, scenario.team.communication_radius, obs.position_sigma, obs.neighbour_sigma, obs.ego_cells, obs.ego_resolution, (b.p_minus, b.p_plus), route)
+        self.survey = None  # the lawnmower's guide, flown alongside for observation.route
+        self._route: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None  # (step, route ahead)
         self._dropouts: dict[int, list[int]] = {}  # step -> the AUVs failing before it
         for d in scenario.fusion.dropouts:
             self._dropouts.setdefault(d.step, []).append(d.auv)
@@ -89,6 +93,9 @@ class CooperativeSearch(base.Task):
     def initialize_episode(self, physics) -> None:
         self.world.reset()
         self._reset_state()
+        if self.scenario.observation.route:  # the lanes depend on the episode's seabed and depth
+            _, self.survey = survey_guide(self.scenario, self.world.seabed, physics.sonar_origins())
+        self._route = None
 
     def _reset_state(self) -> None:
         self.belief.reset()
@@ -180,7 +187,21 @@ class CooperativeSearch(base.Task):
         return 1.0 if self.truncated else None
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
-        return self.observer.build(self.P, physics.auv_positions(), physics.auv_headings(), self.heard, self.belief.heard_others)
+        positions = physics.auv_positions()
+        return self.observer.build(self.P, positions, physics.auv_headings(), self.heard, self.belief.heard_others, self._route_ahead(positions[:, :2]))
+
+    def _route_ahead(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Each AUV's lanes ahead (observation.route), the guide advanced once per decision step
+        as the lawnmower advances its own: none once its lanes are flown (if it then
+        re-acquires) or for a failed AUV."""
+        if self.survey is None:
+            return None
+        if self._route is None or self._route[0] != self.step:
+            o = self.scenario.observation
+            vertices, real = self.survey.ahead(self.survey.aim_points(xy), o.route_length)
+            real &= (self.world.active & ~((self.survey.laps > 0) & self.scenario.planners.lawnmower_reacquire))[:, None]
+            self._route = (self.step, (vertices, real))
+        return self._route[1]
 
     def action_spec(self, physics) -> specs.BoundedArray:
         theta = self.scenario.team.max_turn

@@ -7,7 +7,7 @@ from dm_env import test_utils
 from acsla.belief import scan_increments
 from acsla.grid import cell_index
 from acsla.policies import BASELINES, make_policy
-from acsla.policies.lawnmower import lane_positions, swath_half_width
+from acsla.lanes import lane_positions, swath_half_width
 from acsla.scenario import load_scenario
 from acsla.task import CooperativeSearch, make_env
 

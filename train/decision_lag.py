@@ -15,7 +15,7 @@ import numpy as np
 
 from acsla.belief import undeclared
 from acsla.evaluate import play
-from acsla.searchers import make_searcher
+from acsla.searchers import make_searcher, own_overrides
 from acsla.task import make_env
 
 
@@ -46,7 +46,7 @@ def main() -> None:
     print("| fusion | search time | every cell decided on some map | after that, share of the search |")
     print("|---|---|---|---|")
     for mode in args.mode:
-        env = make_env("paper", **{"fusion.mode": mode, "targets.count": args.targets})
+        env = make_env("paper", **{"fusion.mode": mode, "targets.count": args.targets, **own_overrides(args.policy)})
         runs = np.array([episode(env, args.policy, seed) for seed in range(args.episodes)], dtype=float)
         share = (runs[:, 0] - runs[:, 1]) / runs[:, 0]
         se = lambda x: x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else 0.0  # noqa: E731

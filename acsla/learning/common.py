@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from acsla.config import ConfigError, build
+from acsla.config import ConfigError, apply_overrides, build
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, policy_entries, save_checkpoint
 from acsla.learning.config import NetSettings, RunSettings
 from acsla.learning.networks import InputShapes
@@ -224,6 +224,16 @@ def evaluate_and_log(evaluation: PeriodicEvaluation, best: BestPolicy, logger, l
     for name, value in {**figures, "best_search_time": best.search_time}.items():
         logger.log_scalar(f"eval/{name}", value, step=step)
     return figures
+
+
+def trained_route(path: str | Path) -> dict[str, Any]:
+    """The observation.route* values a checkpoint's policy was trained with ({"observation.route":
+    False, ...} for checkpoints from before the field), as scenario overrides."""
+    from acsla.scenario import ROUTE_FIELDS, Observation, Scenario
+
+    state = load_checkpoint(path)
+    given = apply_overrides({}, Scenario, dict(state["config"].get("env", {}).get("overrides", {}))).get("observation", {})
+    return {f"observation.{name}": given.get(name, getattr(Observation(), name)) for name in ROUTE_FIELDS}
 
 
 def load_policy(path: str | Path):

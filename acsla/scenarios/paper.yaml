@@ -82,6 +82,7 @@ observation:
   neighbour_sigma: 1.0
   ego_cells: 25              # egocentric view (beyond the paper): 25 x 25 cells
   ego_resolution: 2.0        # m per view cell
+  route: false               # beyond the paper: the AUV's own lawnmower lanes ahead as a fifth ego channel
 planners:
   separation_radius: 3.0
   separation_gain: 2.0

@@ -1,0 +1,69 @@
+"""The lawnmower survey's plan, below the task: lane positions from the sonar's swath, and the
+line-of-sight guide that flies them abreast. The lawnmower planner flies it; the observation
+(observation.route) shows each AUV its own lanes ahead, from the same guide."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from acsla.autopilot import LineOfSight, lane_routes
+from acsla.scenario import Scenario
+from acsla.seabed import SeabedMap
+
+
+def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
+    """Horizontal reach of a good look with `water_below` metres between sonar and seabed.
+
+    A look counts as good where p_d - 0.5 keeps `lane_quality` of its value straight down, and it
+    must lie within R_s, the cone and D_max.
+    """
+    s = scenario.sonar
+    dz = np.maximum(np.asarray(water_below, dtype=float), 1e-6)
+    extra = math.log(1 / scenario.planners.lane_quality) / s.k1 if s.k1 > 0 else np.inf
+    good = np.minimum(s.d_min + np.sqrt(np.maximum(dz - s.d_min, 0) ** 2 + extra), s.d_max)
+    reach = np.sqrt(np.maximum(good**2 - dz**2, 0))
+    return np.minimum.reduce([reach, np.full_like(dz, scenario.team.sensing_radius), dz * math.tan(math.radians(s.cone_half_angle_deg))])
+
+
+def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) -> np.ndarray:
+    """Lane x positions from west to east, each spaced by the narrower of the two swaths.
+
+    A team flies its lanes abreast, so neighbouring AUVs are one lane apart: where the swath is
+    wider than the communication range allows, the lanes are re-spaced evenly to at most
+    scenario.lane_gap_limit (or the AUVs would never share a map), and to no more than the swaths
+    allow anywhere along the way.
+    """
+    sx, sy = scenario.region.size
+    ys = np.linspace(0, sy, 101)
+
+    def half(x: float) -> float:  # the narrowest swath along the lane (the deepest point rules)
+        depth = seabed.depth_at(np.full_like(ys, x), ys)
+        return max(float(swath_half_width(scenario, depth - sonar_depth).min()), 0.5 * min(scenario.region.cell_size))
+
+    overlap = scenario.planners.lane_overlap
+
+    def step(x: float) -> float:  # the widest gap to the next lane that the two swaths cover
+        return overlap * (half(x) + half(min(x + half(x), sx)))
+
+    margin = scenario.team.boundary_margin
+    lanes = [min(max(margin, half(0.0)), sx - margin)]
+    while lanes[-1] + half(lanes[-1]) < sx and lanes[-1] < sx - margin:
+        lanes.append(min(lanes[-1] + step(lanes[-1]), sx - margin))
+    link = scenario.lane_gap_limit
+    if len(lanes) > 1 and np.diff(lanes).max() > link:
+        count = int(np.ceil((lanes[-1] - lanes[0]) / link)) + 1
+        while True:  # ends: step(x) >= lane_overlap x one cell
+            even = np.linspace(lanes[0], lanes[-1], count)
+            if all(b - a <= step(a) + 1e-9 for a, b in zip(even[:-1], even[1:])):
+                return even
+            count += 1
+    return np.array(lanes)
+
+
+def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarray) -> tuple[np.ndarray, LineOfSight]:
+    """The lanes at the sonars' mean depth (`sonar_origins` (N, 3) at the episode's start) and the
+    team's routes over them under line-of-sight guidance."""
+    lanes = lane_positions(scenario, seabed, float(-sonar_origins[:, 2].mean()))
+    m = scenario.mission
+    return lanes, LineOfSight(lane_routes(scenario, lanes), m.lookahead, m.acceptance_radius)
