@@ -242,3 +242,121 @@ def test_curves_are_one_file_per_folder_and_old_folders_convert_to_identical_rep
     report(old, read_rows(old / "episodes.csv"), *args)
     for name in ("details.md", "table1.md", "entropy.png", "final_map.png"):
         assert (old / name).read_bytes() == (out / name).read_bytes(), name
+
+
+def _curves(seed: int, lengths=(0, 1, 2, 7, 300, 1000, 0, 1)) -> dict[str, np.ndarray]:
+    """Random float32 curves (and two final maps) keyed as in curves.npz, with the awkward values:
+    empty and one-step curves, NaNs with payloads, ±inf, -0.0, subnormals, big jumps."""
+    rng = np.random.default_rng(seed)
+    arrays = {f"entropy/p{seed}_t{i}_n4_s{i}": (rng.standard_normal(n) * 10.0 ** rng.integers(-40, 38, n)).astype(np.float32) for i, n in enumerate(lengths)}
+    curve = max(arrays.values(), key=len)
+    if len(curve) >= 9:
+        curve[:6] = [np.nan, np.inf, -np.inf, -0.0, 1e-45, -np.nan]
+        curve.view(np.uint32)[6:9] = [0x7FC12345, 0xFFFFFFFF, 0x00000001]
+    for i in {0, 4} & set(range(len(lengths))):  # two episodes keep their final map
+        arrays[f"team_map/p{seed}_t{i}_n4_s{i}"] = rng.random((25, 25))
+        arrays[f"targets/p{seed}_t{i}_n4_s{i}"] = rng.integers(0, 625, i + 2)
+    return arrays
+
+
+def _stage_all(out, arrays: dict[str, np.ndarray]) -> None:
+    from acsla.curves import stage
+
+    for key, curve in arrays.items():
+        if key.startswith("entropy/"):
+            name = key.split("/", 1)[1]
+            stage(out, name, curve, arrays.get(f"team_map/{name}"), arrays.get(f"targets/{name}"))
+
+
+def _assert_same(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> None:
+    assert sorted(got) == sorted(want)
+    for key, value in want.items():
+        assert (got[key].dtype, got[key].shape, got[key].tobytes()) == (value.dtype, value.shape, value.tobytes()), key
+
+
+def test_curves_npz_round_trips_bit_for_bit_in_a_few_members(tmp_path):
+    """Stacked curves read back with every bit, dtype and shape; a curve that is not 1-D float32
+    is kept as a member of its own, as written."""
+    from acsla.curves import STAGING, STORE, Curves, _stored, consolidate
+
+    arrays = _curves(0)
+    arrays["entropy/odd_t2_n4_s0"] = np.arange(5, dtype=np.float64)
+    _stage_all(tmp_path, arrays)
+    consolidate(tmp_path)
+    assert not (tmp_path / STAGING).exists()
+    with np.load(tmp_path / STORE) as data:
+        members = ["entropy.names", "entropy.lengths", "entropy.planes", "entropy/odd_t2_n4_s0", *(k for k in arrays if not k.startswith("entropy/"))]
+        assert sorted(data.files) == sorted(members)
+        assert data["entropy.planes"].shape == (4, sum(len(v) for k, v in arrays.items() if k.startswith("entropy/p")))
+    _assert_same(_stored(tmp_path), arrays)
+    curves = Curves(tmp_path)
+    for key, value in arrays.items():
+        name = key.split("/", 1)[1]
+        if key.startswith("entropy/"):
+            assert curves.entropy(name).tobytes() == value.tobytes() and curves.entropy(name).dtype == value.dtype
+        elif key.startswith("team_map/"):
+            team_map, targets = curves.final_map(name)
+            assert team_map.tobytes() == value.tobytes() and np.array_equal(targets, arrays[f"targets/{name}"])
+    assert curves.entropy("absent") is None and curves.final_map("p0_t1_n4_s1") is None
+    written = (tmp_path / STORE).stat().st_ino
+    consolidate(tmp_path)  # nothing staged, nothing to stack (the float64 curve stays a member): left alone
+    assert (tmp_path / STORE).stat().st_ino == written
+
+
+def test_an_old_layout_curves_npz_reads_the_same_and_consolidate_rewrites_it_stacked(tmp_path):
+    """A curves.npz of the older code (a member per array) reads as before; consolidate, with
+    nothing staged, converts it once (bit for bit) and then leaves it alone."""
+    from acsla.curves import STORE, Curves, _stored, consolidate
+
+    arrays = _curves(1)
+    np.savez_compressed(tmp_path / STORE, **dict(sorted(arrays.items())))  # as the older code wrote it
+    _assert_same(_stored(tmp_path), arrays)
+    assert Curves(tmp_path).entropy("p1_t4_n4_s4").tobytes() == arrays["entropy/p1_t4_n4_s4"].tobytes()
+    consolidate(tmp_path)
+    with np.load(tmp_path / STORE) as data:
+        assert "entropy.planes" in data.files and not any(k.startswith("entropy/") for k in data.files)
+    _assert_same(_stored(tmp_path), arrays)
+    written = (tmp_path / STORE).stat().st_ino, (tmp_path / STORE).read_bytes()  # a rewrite is a new inode (os.replace)
+    consolidate(tmp_path)
+    assert ((tmp_path / STORE).stat().st_ino, (tmp_path / STORE).read_bytes()) == written
+
+
+@pytest.mark.parametrize("layout", ["old", "stacked"])
+def test_staged_episodes_merge_with_the_stored_ones(tmp_path, layout):
+    """A killed run's staged episodes and curves.npz (either layout) read as one, staged first
+    where both hold an episode, and consolidate keeps exactly that."""
+    from acsla.curves import STORE, Curves, _stored, consolidate
+
+    stored = _curves(2)
+    if layout == "old":
+        np.savez_compressed(tmp_path / STORE, **stored)
+    else:
+        _stage_all(tmp_path, stored)
+        consolidate(tmp_path)
+    staged = {**_curves(3, lengths=(4, 0, 1)), "entropy/p2_t4_n4_s4": np.float32([1.5, np.nan])}  # one episode again
+    _stage_all(tmp_path, staged)
+    merged = {**stored, **staged}
+    _assert_same(Curves(tmp_path)._arrays, merged)  # what every reader sees before the merge
+    consolidate(tmp_path)
+    assert not (tmp_path / "curves").exists()
+    _assert_same(_stored(tmp_path), merged)
+    assert Curves(tmp_path).entropy("p2_t4_n4_s4").tobytes() == np.float32([1.5, np.nan]).tobytes()
+
+
+def test_curves_an_older_checkout_added_to_a_stacked_file_read_and_get_stacked(tmp_path):
+    """The older code keeps every member it finds and adds its curves as members: all read (the
+    member over a stacked curve of the same name), and the next consolidate stacks them."""
+    from acsla.curves import STORE, _stored, consolidate
+
+    arrays = _curves(4)
+    _stage_all(tmp_path, arrays)
+    consolidate(tmp_path)
+    with np.load(tmp_path / STORE) as data:
+        members = {k: data[k] for k in data.files}
+    added = {"entropy/older_t2_n4_s0": np.float32([3.0, 2.0]), "entropy/p4_t1_n4_s1": np.float32([7.0])}
+    np.savez_compressed(tmp_path / STORE, **{**members, **added})  # as the older code's consolidate writes
+    _assert_same(_stored(tmp_path), {**arrays, **added})
+    consolidate(tmp_path)
+    with np.load(tmp_path / STORE) as data:
+        assert not any(k.startswith("entropy/") for k in data.files)
+    _assert_same(_stored(tmp_path), {**arrays, **added})
