@@ -117,10 +117,11 @@ def _setpoints(nominal, heading, depth, active, time_to_go, max_rate, speed, dep
 class LineOfSight:
     """Waypoint following by line-of-sight guidance; routes repeat from the start when done."""
 
-    def __init__(self, routes: list[np.ndarray], lookahead: float, acceptance_radius: float):
+    def __init__(self, routes: list[np.ndarray], lookahead: float, acceptance_radius: float, passing: bool = False):
         self.routes = [np.asarray(r, dtype=float).reshape(-1, 2) for r in routes]
         self.lookahead = lookahead
         self.acceptance = acceptance_radius
+        self.passing = passing  # also switch once less than acceptance_radius short of it along the leg
         self.index = np.zeros(len(self.routes), dtype=int)
         self.laps = np.zeros(len(self.routes), dtype=int)  # times each route was flown to its end
         self.previous: list[np.ndarray | None] = [None] * len(self.routes)
@@ -144,7 +145,7 @@ class LineOfSight:
         aims = np.empty((len(self.routes), 2))
         for i, route in enumerate(self.routes):  # a loop over AUVs, not over cells
             target = route[self.index[i]]
-            if np.linalg.norm(target - xy[i]) < self.acceptance:
+            if np.linalg.norm(target - xy[i]) < self.acceptance or (self.passing and self._short_of(i, target, xy[i]) < self.acceptance):
                 self.previous[i] = target
                 self.laps[i] += self.index[i] == len(route) - 1
                 self.index[i] = (self.index[i] + 1) % len(route)
@@ -158,6 +159,15 @@ class LineOfSight:
                 along = np.clip(np.dot(xy[i] - start, leg) / length, 0.0, length)
                 aims[i] = start + leg / length * min(along + self.lookahead, length)
         return aims
+
+    def _short_of(self, i: int, target: np.ndarray, xy: np.ndarray) -> float:
+        """How far AUV i still is from `target` along its leg (negative once past it)."""
+        start = self.previous[i] if self.previous[i] is not None else None
+        if start is None:
+            return np.inf  # no leg yet: the first waypoint must be reached
+        leg = target - start
+        length = float(np.linalg.norm(leg))
+        return float(np.dot(target - xy, leg) / length) if length > 1e-9 else 0.0
 
     def ahead(self, aims: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
         """The next `length` metres of each route from its aim point, up to the route's end (not

@@ -61,9 +61,9 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
     return np.array(lanes)
 
 
-def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarray) -> tuple[np.ndarray, LineOfSight]:
+def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarray, passing: bool = False) -> tuple[np.ndarray, LineOfSight]:
     """The lanes at the sonars' mean depth (`sonar_origins` (N, 3) at the episode's start) and the
-    team's routes over them under line-of-sight guidance."""
+    team's routes over them under line-of-sight guidance (`passing`: LineOfSight's switching)."""
     lanes = lane_positions(scenario, seabed, float(-sonar_origins[:, 2].mean()))
     m = scenario.mission
-    return lanes, LineOfSight(lane_routes(scenario, lanes), m.lookahead, m.acceptance_radius)
+    return lanes, LineOfSight(lane_routes(scenario, lanes), m.lookahead, m.acceptance_radius, passing)

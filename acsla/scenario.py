@@ -19,7 +19,8 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 # The survey route's fields (Observation.route*) belong to a trained policy, not to the world: a
 # policy flies with the values it was trained with (acsla.searchers.scenario_for), and no baseline
 # reads them, so a results folder does not compare them.
-ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade")
+ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade", "route_switch")
+ROUTE_SWITCHES = ("reach", "pass")
 MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
 HULL_MAX_TURN_RATE_DEG = 32.0  # deg/s the hull sustains at its 40 N·m yaw limit (models/auv; tested)
@@ -361,11 +362,17 @@ class Observation:
     route_length: float = 12.0  # m of route shown ahead of the aim point
     route_width: float = 1.0  # m, the line's Gaussian sigma
     route_fade: float = 0.7  # the line's value falls from 1 at the aim point to 1 - route_fade at route_length
+    # When the shown route moves on to its next waypoint: reach (within mission.acceptance_radius,
+    # as the lawnmower's guide) or pass (also once the AUV is less than that short of it along the
+    # leg, however far to the side: a policy that cuts a lane's corner is not sent back to it).
+    route_switch: str = "reach"
 
     def check(self, prefix: str) -> None:
         _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma, ego_cells=self.ego_cells, ego_resolution=self.ego_resolution, route_length=self.route_length, route_width=self.route_width)
         if not 0 <= self.route_fade < 1:
             raise ConfigError(f"{prefix}.route_fade", f"must be in [0, 1), got {self.route_fade}")
+        if self.route_switch not in ROUTE_SWITCHES:
+            raise ConfigError(f"{prefix}.route_switch", f"must be one of {', '.join(ROUTE_SWITCHES)}, got {self.route_switch!r}")
 
 
 @dataclass(frozen=True)
@@ -378,6 +385,7 @@ class Planners:
     lane_quality: float = 0.8  # lawnmower: the swath is where p_d - 0.5 is at least this share of its value straight down
     lane_overlap: float = 0.9  # lawnmower: lane spacing = overlap x (sum of the two half-swaths), at most overlap x R_c
     lawnmower_reacquire: bool = True  # lawnmower: once its lanes are flown an AUV goes over the cells still undecided (false: flies its lanes again, as before)
+    lawnmower_switch: str = "reach"  # lawnmower: its guide moves on at a waypoint reached, or also once passed along the leg (pass; observation.route_switch)
     coverage_arrive: float = 1.0  # m; coverage control: closer to the centroid than this, aim past it
     greedy_horizon: int = 3  # decision steps looked ahead per candidate turn
     greedy_candidates: int = 7  # evenly spaced heading changes in [-theta_max, theta_max]
@@ -396,6 +404,8 @@ class Planners:
             raise ConfigError(f"{prefix}.separation_gain" if self.separation_gain < 0 else f"{prefix}.greedy_min_gain", "must be >= 0")
         if not 0 <= self.random_turn_probability <= 1:
             raise ConfigError(f"{prefix}.random_turn_probability", f"must be in [0, 1], got {self.random_turn_probability}")
+        if self.lawnmower_switch not in ROUTE_SWITCHES:
+            raise ConfigError(f"{prefix}.lawnmower_switch", f"must be one of {', '.join(ROUTE_SWITCHES)}, got {self.lawnmower_switch!r}")
         if not 0 < self.lane_quality <= 1:
             raise ConfigError(f"{prefix}.lane_quality", f"must be in (0, 1], got {self.lane_quality}")
         if self.greedy_horizon < 1 or self.greedy_candidates < 2:

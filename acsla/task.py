@@ -94,7 +94,7 @@ class CooperativeSearch(base.Task):
         self.world.reset()
         self._reset_state()
         if self.scenario.observation.route:  # the lanes depend on the episode's seabed and depth
-            _, self.survey = survey_guide(self.scenario, self.world.seabed, physics.sonar_origins())
+            _, self.survey = survey_guide(self.scenario, self.world.seabed, physics.sonar_origins(), self.scenario.observation.route_switch == "pass")
         self._route = None
 
     def _reset_state(self) -> None:

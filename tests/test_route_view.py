@@ -131,7 +131,7 @@ def route_checkpoint(tmp_path: Path) -> Path:
 
 def test_a_route_policy_flies_with_its_own_route_beside_the_baselines(tmp_path, capsys):
     route = route_checkpoint(tmp_path)
-    assert own_overrides(str(route)) == {"observation.route": True, "observation.route_length": 10.0, "observation.route_width": 1.0, "observation.route_fade": 0.7}
+    assert own_overrides(str(route)) == {"observation.route": True, "observation.route_length": 10.0, "observation.route_width": 1.0, "observation.route_fade": 0.7, "observation.route_switch": "reach"}
     assert own_overrides(str(paths.ROOT / "docs" / "models" / "acsla_ddpg_teacher.pt"))["observation.route"] is False
     assert own_overrides("greedy") == {}
     out = tmp_path / "ev"
@@ -151,3 +151,29 @@ def test_a_route_policy_flies_with_its_own_route_beside_the_baselines(tmp_path, 
     policy = make_searcher(str(route), np.random.default_rng(0))
     with pytest.raises(ShapeError, match="5-channel egocentric view, the scenario gives 4"):
         policy.reset(CooperativeSearch(load_scenario("paper")))
+
+
+def test_pass_switching_moves_on_from_a_waypoint_cut_to_the_side():
+    route = np.array([[5.0, 5.0], [5.0, 15.0], [10.0, 15.0]])
+    for passing, expected in ((False, 1), (True, 2)):
+        guide = LineOfSight([route], lookahead=2.0, acceptance_radius=1.0, passing=passing)
+        guide.aim_points(np.array([[5.0, 5.5]]))  # the first waypoint reached: on the first leg
+        guide.aim_points(np.array([[7.5, 14.5]]))  # 2.5 m to the side, 0.5 m short along the leg
+        assert guide.index[0] == expected
+    # the first waypoint (no leg yet) must be reached in either rule
+    guide = LineOfSight([route], lookahead=2.0, acceptance_radius=1.0, passing=True)
+    guide.aim_points(np.array([[8.0, 5.0]]))
+    assert guide.index[0] == 0
+
+
+def test_the_pass_rule_keeps_the_route_in_step_with_a_pass_lawnmower():
+    settings = {"observation.route": True, "fusion.mode": "exact_once", "observation.route_switch": "pass", "planners.lawnmower_switch": "pass"}
+    env = make_env("paper", seed=3, **settings)
+    ts = env.reset()
+    mower = make_policy("lawnmower", np.random.default_rng(0))
+    mower.reset(env.task)
+    assert env.task.survey.passing and mower.guide.passing
+    while not ts.last():
+        action = mower.act(env.task.view(ts.observation))
+        np.testing.assert_array_equal(mower.guide.index, env.task.survey.index)
+        ts = env.step(action)

@@ -277,6 +277,8 @@ RULES = {
     "route-width-negative": ({"observation.route_width": -1.0}, "observation.route_width", "must be > 0"),
     "route-fade-one": ({"observation.route_fade": 1.0}, "observation.route_fade", "[0, 1)"),
     "route-not-bool": ({"observation.route": "yes"}, "observation.route", "expected true/false"),
+    "route-switch-unknown": ({"observation.route_switch": "near"}, "observation.route_switch", "must be one of reach, pass"),
+    "lawnmower-switch-unknown": ({"planners.lawnmower_switch": "near"}, "planners.lawnmower_switch", "must be one of reach, pass"),
     "d_max=d_min": ({"sonar.d_max": 4.0}, "sonar.d_max", "must be > d_min"),
     "d_max<d_min": ({"sonar.d_max": 3.0}, "sonar.d_max", "must be > d_min"),
     "control_every-not-dividing": ({"physics.control_every": 30}, "physics.control_every", "must divide substeps (50)"),

@@ -21,7 +21,7 @@ POLICIES = (*PLANNERS, "waypoints")  # waypoints: the scenario's mission routes,
 # not depend on them (acsla.evaluate resumes such a folder after they change).
 OWN_FIELDS = {
     "random": ("random_turn_probability",),
-    "lawnmower": ("lane_quality", "lane_overlap", "lawnmower_reacquire"),
+    "lawnmower": ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lawnmower_switch"),
     "coverage": ("coverage_arrive",),
     "greedy": ("greedy_horizon", "greedy_candidates", "greedy_min_gain"),
     "lookahead": tuple(f.name for f in fields(Planners) if f.name.startswith("lookahead_")),

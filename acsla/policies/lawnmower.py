@@ -19,7 +19,7 @@ class Lawnmower:
 
     def reset(self, task: CooperativeSearch) -> None:
         self.scenario = task.scenario
-        self.lanes, self.guide = survey_guide(task.scenario, task.world.seabed, task.world.physics.sonar_origins())
+        self.lanes, self.guide = survey_guide(task.scenario, task.world.seabed, task.world.physics.sonar_origins(), task.scenario.planners.lawnmower_switch == "pass")
         self.cell_xy = task.world.sonar.cell_xy
 
     def act(self, view: TeamView) -> np.ndarray:
