@@ -4,7 +4,7 @@
 # along the route, which the map does not show. The lawnmower (re-acquiring) teaches; the actor is
 # held for the first 1,500 RL steps while the critic learns (ddpg.actor_delay), as in
 # ddpg_lookahead_exact.yaml. Exact-once sharing, k_max 300; checkpoints every 500 steps.
-#   acsla train ddpg --config train/ddpg_lawnmower_route.yaml   # to RL step 4,000 (9 min here, 2 processes)
+#   acsla train ddpg --config train/ddpg_lawnmower_route.yaml   # to RL step 4,000 (12 min here, 2 processes)
 #   acsla train ddpg --config train/ddpg_lawnmower_route.yaml --resume run.total_steps=10000   # how it was continued
 # Shipped: step 6,000 (docs/models/acsla_ddpg_route.pt), picked on held-out seeds 20000-20029.
 seed: 0

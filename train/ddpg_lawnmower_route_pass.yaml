@@ -2,7 +2,8 @@
 # (observation.route_switch: pass; the teacher lawnmower's guide likewise, planners.lawnmower_switch),
 # so a policy that cuts a lane's corner is not sent back to it (acsla_ddpg_route, trained with
 # reach, circles such a waypoint with 3 AUVs; docs/learning.md). 6,000 RL steps.
-#   acsla train ddpg --config train/ddpg_lawnmower_route_pass.yaml
+#   acsla train ddpg --config train/ddpg_lawnmower_route_pass.yaml   # 42 min on 2 processes beside evaluations
+# Shipped: step 5,000 (docs/models/acsla_ddpg_route_pass.pt), picked on held-out seeds 20000-20029.
 seed: 0
 env:
   scenario: paper
