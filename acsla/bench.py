@@ -309,10 +309,8 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
         loss, target = dqn.make_loss(net, cfg.env.num_actions, settings)
         step = dqn.GradientStep(loss, target, torch.optim.Adam(loss.parameters(), lr=settings.lr), net, teacher)
     else:
-        net, critic = ddpg.make_actor_critic(shapes, cfg.net)
-        actors = SASFActors(net, cfg.sasf.learner)
-        loss, target = ddpg.make_loss(net, critic, settings)
-        step = ddpg.GradientStep(loss, target, *ddpg.optimizers(loss, settings), net, critic, settings, teacher)
+        learner = ddpg.make_learner(shapes, cfg.net, settings, teacher)
+        actors, step = SASFActors(learner.actor, cfg.sasf.learner), learner.step
     shown, _ = demonstrate(env, Teacher(teacher.policy, env, cfg.seed), demonstration_steps, settings.n_step, settings.gamma, cfg.seed)
     experience = Experience(cfg.seed, settings.buffer, settings.batch, actors, demonstrations=len(shown))
     experience.demonstrations.extend(shown)

@@ -224,13 +224,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     targets = args.targets or [scenario.targets.count]
     num_auvs = args.num_auvs or [scenario.team.num_auvs]
     check_distinct(policy=args.policy, targets=targets, num_auvs=num_auvs)
-    for name in args.policy:
-        _check_policy(name, PLANNERS, scenario)
-    for n in num_auvs:  # validate every configuration before any work starts
-        for t in targets:
-            from acsla.scenario import load_scenario
+    from acsla.scenario import load_scenario
 
+    for n in num_auvs:  # validate every configuration before any work starts, and that every policy flies every team size
+        for t in targets:
             load_scenario(scenario, {"team.num_auvs": n, "targets.count": t})
+        for name in args.policy:
+            _check_policy(name, PLANNERS, load_scenario(scenario, {"team.num_auvs": n}))
     if args.episodes < 1 or args.workers < 1:
         raise ConfigError("--episodes" if args.episodes < 1 else "--workers", "must be >= 1")
     out = Path(args.out)

@@ -170,9 +170,15 @@ def same_setup(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None
 
 def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None = None) -> list[str]:
     """The dotted fields in which two recorded scenarios differ, as same_setup compares them (so
-    that a refused resume can name them). The route fields are each trained policy's own."""
+    that a refused resume can name them). The route fields are each trained policy's own; the lane
+    plan's planners fields count while a route policy's rows are there, lawnmower or not."""
+    from acsla.lanes import ROUTE_PLANNER_FIELDS
+    from acsla.searchers import reads_route
+
     a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
     unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
+    if ran is not None and any(reads_route(p) for p in ran):  # a route policy's input is the lane plan
+        unused = [name for name in unused if name not in ROUTE_PLANNER_FIELDS]
     for section, name in [*SWEPT, *(("planners", n) for n in unused), *(("observation", n) for n in ROUTE_FIELDS)]:
         for d in (a, b):
             d.get(section, {}).pop(name, None)

@@ -11,6 +11,11 @@ from acsla.autopilot import LineOfSight, lane_routes
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
 
+# The planners.* fields that shape the lane plan, and so observation.route's lanes as well as the
+# lawnmower's (the last: whether a lap's end empties the route); acsla.policies.OWN_FIELDS lists
+# them as the lawnmower's, so a results folder keeps them compared while a route policy's rows are there.
+ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire")
+
 
 def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
     """Horizontal reach of a good look with `water_below` metres between sonar and seabed.

@@ -38,6 +38,14 @@ def own_overrides(name: str) -> dict[str, Any]:
     return dict(_route_of(name)) if is_checkpoint(name) else {}
 
 
+def reads_route(name: str) -> bool:
+    """Whether searcher `name` is a trained policy that sees its lanes (observation.route); a
+    checkpoint no longer on disk counts as one, as nothing says otherwise."""
+    from pathlib import Path
+
+    return is_checkpoint(name) and (not Path(name).is_file() or bool(dict(_route_of(name))["observation.route"]))
+
+
 def scenario_for(name: str, scenario):
     """`scenario` as searcher `name` flies it (with its own_overrides)."""
     from acsla.scenario import load_scenario

@@ -381,7 +381,7 @@ def _train(job: CellJob, out: Path) -> int:
             state = load_checkpoint(checkpoint, algorithm=job.train["algorithm"])
         except CheckpointError as err:
             raise ConfigError("--out", str(err)) from None
-        if _resumable(state["config"]) != _resumable(to_dict(cfg)):
+        if _resumable(_on_fields(state["config"], {"algorithm": job.train["algorithm"], "config": to_dict(cfg)})) != _resumable(to_dict(cfg)):
             raise ConfigError("--out", f"{out} holds another training run (its checkpoint's config differs from cell {job.name}'s in more than run.total_steps); use another --out")
     done = state["step"] if state is not None else 0
     if done > cfg.run.total_steps:
@@ -407,7 +407,22 @@ def finished(folder: Path, job: CellJob) -> bool:
         record = json.loads((folder / CELL_FILE).read_text())
     except (OSError, ValueError):
         return False
-    return record.get("finished") is True and record.get("spec") == job.spec
+    return record.get("finished") is True and _recorded_spec(record.get("spec"), job) == job.spec
+
+
+def _recorded_spec(spec: Any, job: CellJob) -> Any:
+    """A cell's recorded spec with its training config on the fields of `job`'s (a field added to
+    acsla since the cell ran counts at its default), so a finished cell stays finished."""
+    if job.run != "train" or not isinstance(spec, dict) or not isinstance(spec.get("train"), dict):
+        return spec
+    return {**spec, "train": {**spec["train"], "config": _on_fields(spec["train"].get("config"), job.train)}}
+
+
+def _on_fields(config: Any, train: dict[str, Any]) -> Any:
+    from acsla.config import to_dict
+    from acsla.learning.common import on_fields
+
+    return _json(on_fields(config, train["config"], to_dict(_config_class(train["algorithm"])())))
 
 
 # --- the driver ------------------------------------------------------------------------------

@@ -153,6 +153,21 @@ def test_a_route_policy_flies_with_its_own_route_beside_the_baselines(tmp_path, 
         policy.reset(CooperativeSearch(load_scenario("paper")))
 
 
+def test_a_folder_with_a_route_policy_keeps_the_lane_plans_fields_compared(tmp_path):
+    """planners.lane_quality shapes a route policy's input as well as the lawnmower's lanes: a
+    folder with a route policy's rows refuses to resume after it changed, lawnmower rows or not;
+    one with a policy that does not see its lanes resumes."""
+    from acsla.evaluate import same_setup
+
+    route = route_checkpoint(tmp_path)
+    old = load_scenario("paper").to_dict()
+    new = load_scenario("paper", {"planners.lane_quality": 0.5}).to_dict()
+    assert same_setup(old, new, {"greedy", str(paths.ROOT / "docs" / "models" / "acsla_ddpg_teacher.pt")})
+    assert not same_setup(old, new, {"greedy", str(route)})
+    assert not same_setup(old, new, {"greedy", str(tmp_path / "gone.pt")})  # unknown: it might have seen them
+    assert same_setup(old, load_scenario("paper", {"planners.lawnmower_switch": "pass"}).to_dict(), {"greedy", str(route)})  # its route_switch is its own
+
+
 def test_pass_switching_moves_on_from_a_waypoint_cut_to_the_side():
     route = np.array([[5.0, 5.0], [5.0, 15.0], [10.0, 15.0]])
     for passing, expected in ((False, 1), (True, 2)):

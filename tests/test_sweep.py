@@ -111,7 +111,7 @@ def test_train_cells_train_evaluate_and_resume_from_their_checkpoints(tmp_path):
     import torch
 
     from acsla.config import build
-    from acsla.learning.checkpoint import load_checkpoint
+    from acsla.learning.checkpoint import load_checkpoint, save_checkpoint
     from acsla.learning.config import DQNConfig
 
     grid = sweep.load_grid(write_grid(tmp_path, TRAIN_GRID))
@@ -134,6 +134,16 @@ def test_train_cells_train_evaluate_and_resume_from_their_checkpoints(tmp_path):
     sweep.run(grid, out, say=said.append)  # nothing left to do
     assert said[0] == "sweep: 2 cells, 2 finished already, 0 to run"
     assert (out / "train.seed=1" / "checkpoint.pt").stat().st_mtime_ns == stamp
+    for cell in ("train.seed=0", "train.seed=1"):  # as an acsla from before the field sasf.learners left them
+        record = json.loads((out / cell / "cell.json").read_text())
+        del record["spec"]["train"]["config"]["sasf"]["learners"]
+        (out / cell / "cell.json").write_text(json.dumps(record))
+        state = load_checkpoint(out / cell / "checkpoint.pt")
+        del state["config"]["sasf"]["learners"]
+        save_checkpoint(out / cell / "checkpoint.pt", state)
+    said.clear()
+    sweep.run(grid, out, say=said.append)  # a field at its default does not make a finished cell another one
+    assert said[0] == "sweep: 2 cells, 2 finished already, 0 to run"
     longer = json.loads(json.dumps(TRAIN_GRID))
     longer["train"]["settings"]["run.total_steps"] = 18  # train on: the evaluation is redone with the new networks
     ran.clear()

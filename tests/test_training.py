@@ -323,6 +323,62 @@ def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
     assert turns.shape == (4,) and np.abs(turns).max() <= policy.max_turn
 
 
+def test_independent_learners_train_one_actor_per_auv_and_resume_identically(tmp_path, capsys):
+    """sasf.learners: independent (the ablation's alternative to SASF): one actor, critic and
+    replay per AUV, each pretrained on its own AUV's demonstrations and holding its own AUV's
+    transitions alone (an env step adds one per scenario to each); a run killed at its checkpoint
+    resumes to the same actors; the policy flies AUV i with actor i and refuses another team size
+    in one line."""
+    from acsla.learning.networks import ShapeError, TeamActor
+    from acsla.scenario import load_scenario
+    from acsla.task import make_env
+
+    changes = {"teacher": DDPG_TEACHER, "sasf.learners": "independent"}
+    whole = ddpg_run(tmp_path / "whole", 40, keep=True, **changes)
+    state = load_checkpoint(whole, algorithm="ddpg")
+    assert state["team_size"] == 4 and len(state["learners"]) == 4 and "syncs" not in state
+    # 40 env steps x 2 scenarios of its own AUV's transitions; 6 demonstration steps x 2 scenarios
+    assert [(part["replay"]["_storage"]["_len"], part["demonstrations"]["_storage"]["_len"]) for part in state["learners"]] == [(80, 12)] * 4
+    first = [k for k in state["actor"] if k.startswith("actors.0.")][0].removeprefix("actors.0.")
+    weights = [state["actor"][f"actors.{i}.{first}"] for i in range(4)]
+    assert all(not torch.equal(weights[0], w) for w in weights[1:])  # four networks, not one
+    split = ddpg_run(killed_at(tmp_path / "whole", 20, tmp_path / "split"), 40, resume=True, **changes)
+    b = load_checkpoint(split)
+    for key in state["actor"]:
+        assert torch.equal(state["actor"][key], b["actor"][key]), key
+    policy = load_policy(whole)
+    assert isinstance(policy.actor, TeamActor)
+    rng = np.random.default_rng(0)
+    obs = {k: rng.random((4, *v), dtype=np.float32) for k, v in {"belief": (25, 25), "position": (25, 25), "cooperation": (16, 16), "heading": (2,), "ego": (4, 25, 25)}.items()}
+    turns = policy.act(type("View", (), {"observation": obs})())
+    with torch.no_grad():
+        each = [float(policy.actor.actors[i](**{k: torch.from_numpy(v[i]) for k, v in obs.items()})) for i in range(4)]
+    assert np.allclose(turns, policy.max_turn * np.array(each), atol=1e-6)
+    policy.reset(make_env(load_scenario("paper", **{"episode.k_max": 20})).task)
+    with pytest.raises(ShapeError, match=r"^ACSLA-DDPG: trained as independent learners, one actor per AUV of a team of 4; the scenario has 3 AUVs$"):
+        policy.reset(make_env(load_scenario("paper", **{"team.num_auvs": 3, "episode.k_max": 20})).task)
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", str(whole), "--num-auvs", "4", "3", "--episodes", "1", "--out", str(tmp_path / "eval")]) == 2
+    assert capsys.readouterr().err.strip().endswith("trained as independent learners, one actor per AUV of a team of 4; the scenario has 3 AUVs")
+    assert not (tmp_path / "eval").exists()
+
+
+def test_demonstration_rows_are_scenario_major_so_every_nth_is_one_auvs():
+    """pretrain gives independent learner i the rows i::N of the team's demonstrations: an env
+    step's transitions (and so an n-step window's) list each scenario's AUVs in order."""
+    from acsla.learning.sasf import agent_transitions
+
+    b, n = 3, 4
+    agent = torch.arange(n, dtype=torch.float32).expand(b, n)
+    obs = {"belief": agent[..., None, None].expand(b, n, 2, 2), "position": torch.zeros(b, n, 2, 2), "cooperation": torch.zeros(b, n, 2, 2), "heading": torch.zeros(b, n, 2), "ego": torch.zeros(b, n, 1, 2, 2)}
+    td = TensorDict({("agents", "observation", k): v for k, v in obs.items()} | {("next", "agents", "observation", k): v for k, v in obs.items()}
+                    | {("agents", "action"): torch.zeros(b, n, 1), ("next", "agents", "reward"): torch.zeros(b, n, 1), ("next", "done"): torch.zeros(b, 1, dtype=torch.bool),
+                       ("next", "terminated"): torch.zeros(b, 1, dtype=torch.bool)}, batch_size=(b,))
+    rows = torch.cat([agent_transitions(td, list(range(n)))] * 2)  # two steps, as the n-step window's output
+    for i in range(n):
+        assert (rows[i::n].get(("observation", "belief"))[:, 0, 0] == i).all()
+
+
 def test_delayed_actor_holds_the_pretrained_weights_then_learns_and_resumes_identically(tmp_path):
     """ddpg.actor_delay: through RL step 20 only the critic learns (its updates start at the
     warmup, about step 11), the actor and its optimiser stay as pretraining left them; from step
@@ -466,6 +522,8 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"env.threads": 2}, "env.threads: no longer a setting: use env.processes"),
     ({"threads": 2}, "env.threads: no longer a setting: use env.processes"),  # by its name alone, as key=value takes any unique field
     ({"nosuch": 2}, "nosuch: unknown override (not a field of the config)"),
+    ({"sasf.learners": "each"}, "sasf.learners: must be one of shared, independent"),
+    ({"sasf.learners": "independent"}, "sasf.learners: independent learners are implemented for DDPG"),
 ])
 def test_bad_training_config_gives_one_line(changes, message):
     from acsla import paths

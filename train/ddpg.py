@@ -5,7 +5,8 @@
 One shared tanh actor and its critic. The learner AUV acts with the live actor plus annealed
 Gaussian exploration noise (clipped after the noise) and only its transitions fill the replay
 buffer (or every AUV's, with `sasf.train_on=team`); the other AUVs act with a frozen copy of the actor refreshed every `sasf.sync_every` env
-steps. Targets follow by soft updates. Checkpoints, restarts and best.pt as in train/dqn.py, so
+steps. With `sasf.learners=independent` (beyond the paper, the ablation's baseline) every AUV
+has its own actor, critic and replay of its own transitions instead. Targets follow by soft updates. Checkpoints, restarts and best.pt as in train/dqn.py, so
 a resumed run continues exactly.
 
 With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py) a baseline's
@@ -26,10 +27,11 @@ from tqdm import tqdm
 from acsla.config import to_dict
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
 from acsla.learning.config import DDPGConfig
-from acsla.learning.ddpg import DDPGPolicy, GradientStep, make_actor_critic, make_loss, noise_at, optimizers
+from acsla.learning.ddpg import DDPGPolicy, make_learner, noise_at
 from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.nstep import NStepWindow
-from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
+from acsla.learning.networks import TeamActor
+from acsla.learning.sasf import IndependentActors, SASFActors, agent_observations, agent_transitions, training_agents
 from acsla.learning.teacher import Labeller, cloning_error, pretrain
 from acsla.torchrl_env import collection, make_torchrl_env
 
@@ -47,104 +49,121 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
     checkpoint = Path(cfg.run.out) / "checkpoint.pt"
 
     # --- networks, loss, replay ------------------------------------------------------------------
+    # SASF: one learner for the team, its transitions those of training_agents; independent
+    # learners: one per AUV, each with its own replay (a share of ddpg.buffer and of the
+    # demonstrations, so that each holds as many env steps as SASF's) of its own transitions.
     shapes = input_shapes(env)
-    actor, critic = make_actor_critic(shapes, cfg.net)
-    trainers = training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)
-    actors = SASFActors(actor, cfg.sasf.learner)
-    loss, target = make_loss(actor, critic, cfg.ddpg)
-    actor_opt, critic_opt = optimizers(loss, cfg.ddpg)
+    independent = cfg.sasf.learners == "independent"
+    count = env.num_auvs if independent else 1
     teacher = cfg.teacher
-    gradient_step = GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q)
-    experience = Experience(cfg.seed, cfg.ddpg.buffer, cfg.ddpg.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
-    replay, demos = experience.replay, experience.demonstrations
+    learners = [make_learner(shapes, cfg.net, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q) for _ in range(count)]
+    trainers = [[i] for i in range(count)] if independent else [training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)]
+    actor = TeamActor([u.actor for u in learners]) if independent else learners[0].actor  # what flies the team (and is saved)
+    actors = IndependentActors(actor) if independent else SASFActors(actor, cfg.sasf.learner)
+    experiences = [Experience(cfg.seed + 3 * j, cfg.ddpg.buffer // count, cfg.ddpg.batch, None if independent else actors,
+                              demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs) // count) for j in range(count)]
+    acting = experiences[0].generator
     evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     max_turn = env.scenario.team.max_turn
     step = updates = 0
 
     def policy_state() -> dict:
         """The entries a trained policy needs: what best.pt and `acsla export` keep."""
-        return {"algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates, "actor": actor.state_dict(), "max_turn": max_turn, **shapes.to_dict()}
+        team = {"team_size": count} if independent else {}
+        return {"algorithm": "ddpg", "config": to_dict(cfg), "step": step, "updates": updates, "actor": actor.state_dict(), "max_turn": max_turn, **team, **shapes.to_dict()}
 
     def training_state() -> dict:
-        return {**policy_state(), "loss": loss.state_dict(), "actor_optimizer": actor_opt.state_dict(), "critic_optimizer": critic_opt.state_dict(),
-                **experience.state_dict(), **best.state_dict()}
+        parts = [{**u.state_dict(), **e.state_dict()} for u, e in zip(learners, experiences)]
+        return {**policy_state(), **({"learners": parts} if independent else parts[0]), **best.state_dict()}
 
-    def update(batch, shown=None) -> dict[str, torch.Tensor]:
-        """One gradient step for actor and critic on the replayed batch and the teacher's `shown`
-        batch, plus the cloning term on whatever carries the teacher's labels. While pretraining
-        (no replayed batch) the actor only clones: its critic has not learned anything yet. In RL
-        the actor sits out the first ddpg.actor_delay steps and all but every ddpg.actor_every-th
-        update."""
-        nonlocal updates
+    def update(j: int, batch, shown=None) -> dict[str, torch.Tensor]:
+        """One gradient step of learner j's actor and critic on its replayed batch and the
+        teacher's `shown` batch, plus the cloning term on whatever carries the teacher's labels.
+        While pretraining (no replayed batch) the actor only clones: its critic has not learned
+        anything yet. In RL the actor sits out the first ddpg.actor_delay steps and all but every
+        ddpg.actor_every-th update."""
         try:
-            losses = gradient_step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
+            return learners[j].step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
         except TrainingDiverged as err:
             raise diverged(err, step, updates, checkpoint) from None
-        updates += 1
+
+    def counted(j: int, batch, shown=None) -> dict[str, torch.Tensor]:
+        """update(j, ...), counting a round of updates once the last learner has made its own."""
+        nonlocal updates
+        losses = update(j, batch, shown)
+        updates += j == count - 1
         return losses
 
     if resume:
         state = resumable_state(checkpoint, cfg)
-        loss.load_state_dict(state["loss"])
-        actor_opt.load_state_dict(state["actor_optimizer"])
-        critic_opt.load_state_dict(state["critic_optimizer"])
-        experience.load_state_dict(state)
+        for u, e, part in zip(learners, experiences, state["learners"] if independent else [state]):
+            u.load_state_dict(part)
+            e.load_state_dict(part)
         best.load_state_dict(state)
         step, updates = state["step"], state["updates"]
     logger = make_logger(cfg.run, "ddpg", to_dict(cfg))
+    demos = [e.demonstrations for e in experiences] if teacher.enabled else None
+
+    def imitation() -> float:
+        """The cloning error (degrees) of every learner on its own demonstrations, averaged."""
+        return float(np.mean([cloning_error(u.actor, d, max_turn) for u, d in zip(learners, demos)]))
 
     def evaluate(at: int) -> None:
         """The periodic comparison with the baselines; best.pt keeps the best policy so far."""
         evaluate_and_log(evaluation, best, logger, DDPGPolicy(actor, max_turn), policy_state(), at)
         if demos is not None:
-            logger.log_scalar("teacher/cloning_error", cloning_error(actor, demos, max_turn), step=at)
+            logger.log_scalar("teacher/cloning_error", imitation(), step=at)
         actor.train()
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain(env, teacher, demos, lambda batch, shown: update(batch, shown)["loss"], [actor_opt, critic_opt], cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma,
-                 cfg.seed, logger, measure=lambda: {"cloning_error": cloning_error(actor, demos, max_turn)}, progress=progress)
+        pretrain(env, teacher, demos, [lambda batch, shown, j=j: counted(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
+                 cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma, cfg.seed, logger, measure=lambda: {"cloning_error": imitation()}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)
     labeller = Labeller(teacher.policy, env) if teacher.dagger else None
     td = restart_envs(env, cfg.seed + step, labeller)
 
     # --- SASF training loop ----------------------------------------------------------------------
-    nstep = NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma)
+    windows = [NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma) for _ in range(count)]
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="ddpg", unit="step", disable=not progress)
     window = MetricsWindow(logger, cfg.sasf.learner)
     while step < cfg.run.total_steps:
         sigma = noise_at(step, cfg.ddpg)
-        action = actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, experience.generator)
+        action = actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, acting)
         td.set(("agents", "action"), action)
         if labeller is not None:
             window.add("teacher/gap_online", np.degrees(max_turn * float((labeller.label(td) - action).abs().mean())))
         stepped, td = env.step_and_maybe_reset(td)
         if labeller is not None:
             labeller.stepped(stepped)
-        ready = nstep.push(agent_transitions(stepped, trainers))
-        if ready is not None:
-            replay.extend(ready)
+        for nstep, e, agents in zip(windows, experiences, trainers):
+            ready = nstep.push(agent_transitions(stepped, agents))
+            if ready is not None:
+                e.replay.extend(ready)
         step += 1
 
-        if len(replay) >= cfg.ddpg.warmup:
+        if len(experiences[0].replay) >= cfg.ddpg.warmup:
             for _ in range(cfg.ddpg.updates_per_step):
-                losses = update(replay.sample(), experience.shown(teacher.batch))
-                window.add("loss_actor", losses["loss_actor"])
-                window.add("loss_value", losses["loss_value"])
+                for j, e in enumerate(experiences):
+                    losses = counted(j, e.replay.sample(), e.shown(teacher.batch))
+                    window.add("loss_actor", losses["loss_actor"])
+                    window.add("loss_value", losses["loss_value"])
             if teacher.weight_end is not None:
                 window.add("teacher/weight", teacher.weight_at(step))
-        if step % cfg.sasf.sync_every == 0:
+        if not independent and step % cfg.sasf.sync_every == 0:
             actors.sync()
 
         window.add_step(stepped, env)
         if step % cfg.run.log_every == 0:
-            figures = window.flush(step, noise=sigma, updates=updates, syncs=actors.syncs, replay=len(replay))
+            syncs = {} if independent else {"syncs": actors.syncs}
+            figures = window.flush(step, noise=sigma, updates=updates, replay=sum(len(e.replay) for e in experiences), **syncs)
             bar.set_postfix(critic=f"{figures.get('loss_value', float('nan')):.3g}", noise=f"{sigma:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
-            nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
+            for nstep, e in zip(windows, experiences):
+                nstep.flush_into(e.replay)  # the episodes restart below: cut the pending windows there
             save_training(checkpoint, training_state(), cfg.run)
             td = restart_envs(env, cfg.seed + step, labeller)
         bar.update(1)

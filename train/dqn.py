@@ -95,7 +95,7 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain(env, teacher, demos, update, [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, logger,
+        pretrain(env, teacher, [demos], [update], [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, logger,
                  measure=lambda: {"agreement": agreement(qnet, demos)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)

@@ -54,26 +54,32 @@ def command(folder: str, scenario: str, region: int, teams: list[int], out: Path
 
 def summary(out: Path, policies: list[str] = POLICIES) -> str:
     """One row per (cell, team size): mean search time ± s.e. per policy (accuracy and k_max hits
-    where they are not 100% and 0), and the first policy's time minus greedy's, paired on seeds."""
+    where they are not 100% and 0), the first policy's time minus greedy's, paired on seeds, and
+    the fastest policy of the row with its mean as a multiple of greedy's (what the best searcher
+    at hand reaches there)."""
     from acsla.evaluate import mean_se, policy_labels, read_rows
 
     labels = policy_labels(policies)
-    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired |", "|" + "---|" * (5 + len(policies))]
+    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired | fastest, × greedy |", "|" + "---|" * (6 + len(policies))]
     for folder, scenario, region, teams in CELLS:
         rows = read_rows(out / folder / "episodes.csv")
         for n in teams:
             times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in policies}
-            cells = []
-            for p in policies:
+            cells, means = [], {}
+            for p, label in zip(policies, labels):
                 ours = [r for r in rows if r["num_auvs"] == n and r["policy"] == p]
                 mean, se = mean_se([r["search_time"] for r in ours])
+                if ours:
+                    means[label] = mean
                 accuracy, hits = mean_se([r["accuracy"] for r in ours])[0], sum(r["hit_k_max"] for r in ours)
                 notes = ([f"{100 * accuracy:.1f}%"] if accuracy < 1 else []) + ([f"{hits:.0f} at k_max"] if hits else [])
                 cells.append(f"{mean:.0f} ± {se:.0f}" + (f" ({', '.join(notes)})" if notes else "") if ours else "–")
             first, greedy = times[policies[0]], times["greedy"]
             diff, diff_se = mean_se([first[k] - greedy[k] for k in first.keys() & greedy.keys()])
             shown = "/".join(str(c) for c in sorted({len(t) for t in times.values()}))
-            lines.append(f"| {TERRAIN[scenario]} | {region} m | {n} | {shown} | " + " | ".join(cells) + (f" | {diff:+.0f} ± {diff_se:.0f} |" if diff == diff else " | – |"))
+            fastest = min(means, key=means.get) if means else None
+            best = f" {fastest}, {means[fastest] / means['greedy']:.2f}x |" if fastest and "greedy" in means else " – |"
+            lines.append(f"| {TERRAIN[scenario]} | {region} m | {n} | {shown} | " + " | ".join(cells) + (f" | {diff:+.0f} ± {diff_se:.0f} |" if diff == diff else " | – |") + best)
     return "\n".join(lines)
 
 

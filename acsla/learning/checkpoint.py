@@ -61,7 +61,7 @@ def upgrade_v1(data: dict[str, Any]) -> dict[str, Any]:
 
 # What a trained policy needs (acsla.learning.common.load_policy), without the replay buffer and
 # optimisers that make a training checkpoint large.
-POLICY_KEYS = ("algorithm", "config", "step", "updates", "qnet", "actor", "turns", "max_turn", "map_shape", "coop_shape", "ego_shape")
+POLICY_KEYS = ("algorithm", "config", "step", "updates", "qnet", "actor", "turns", "max_turn", "map_shape", "coop_shape", "ego_shape", "team_size")
 
 
 def policy_entries(state: dict[str, Any]) -> dict[str, Any]:

@@ -37,20 +37,21 @@ def resumable_state(checkpoint: Path, cfg) -> dict[str, Any]:
     state = load_checkpoint(checkpoint, algorithm=type(cfg).__name__.removesuffix("Config").lower())
     current, recorded = to_dict(cfg), state.get("config")
     if isinstance(recorded, dict):
-        differ = [d for d in differences(_on(recorded, current, to_dict(type(cfg)())), current) if not any(d == f or d.startswith(f"{f}.") for f in RESUME_MAY_CHANGE)]
+        differ = [d for d in differences(on_fields(recorded, current, to_dict(type(cfg)())), current) if not any(d == f or d.startswith(f"{f}.") for f in RESUME_MAY_CHANGE)]
         if differ:
             shown = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
             raise CheckpointError(f"checkpoint {checkpoint}: trained under another config ({shown} differ); resume with the run's own config, or train into another run.out")
     return state
 
 
-def _on(recorded: Any, current: Any, defaults: Any) -> Any:
-    """`recorded` on the config sections' fields: a field it lacks at its default, a field it
-    alone has (a retired one) dropped. Free mappings (env.overrides) are compared whole."""
+def on_fields(recorded: Any, current: Any, defaults: Any) -> Any:
+    """`recorded` (a config as some earlier acsla wrote it) on the config sections' fields of
+    `current`: a field it lacks at its default, a field it alone has (a retired one) dropped.
+    Free mappings (env.overrides) are compared whole."""
     section = isinstance(defaults, dict) and defaults and isinstance(current, dict) and set(current) <= set(defaults)
     if not (section and isinstance(recorded, dict)):
         return recorded
-    return {k: _on(recorded.get(k, defaults[k]), v, defaults[k]) for k, v in current.items()}
+    return {k: on_fields(recorded.get(k, defaults[k]), v, defaults[k]) for k, v in current.items()}
 
 
 class MetricsWindow:
@@ -81,8 +82,9 @@ class MetricsWindow:
 
 class Experience:
     """What SASF training carries between steps besides the networks: the replay buffer, the
-    random streams (acting, replay sampling, torch's global one) and the others' frozen copy, saved
-    and restored together so that a resumed run continues exactly."""
+    random streams (acting, replay sampling, torch's global one) and the others' frozen copy (SASF;
+    `actors` None for an independent learner, which has none), saved and restored together so
+    that a resumed run continues exactly."""
 
     def __init__(self, seed: int, capacity: int, batch: int, actors, demonstrations: int = 0):
         from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -102,17 +104,17 @@ class Experience:
         return self.demonstrations.sample(size) if self.demonstrations is not None and size else None
 
     def state_dict(self) -> dict[str, Any]:
-        state = {
-            "frozen": self.actors.frozen.state_dict(), "syncs": self.actors.syncs, "replay": self.replay.state_dict(),
-            "replay_rng": self.sampling.get_state(), "rng": self.generator.get_state(), "torch_rng": torch.get_rng_state(),
-        }
+        state = {"replay": self.replay.state_dict(), "replay_rng": self.sampling.get_state(), "rng": self.generator.get_state(), "torch_rng": torch.get_rng_state()}
+        if self.actors is not None:
+            state.update(frozen=self.actors.frozen.state_dict(), syncs=self.actors.syncs)
         if self.demonstrations is not None:
             state["demonstrations"] = self.demonstrations.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.actors.frozen.load_state_dict(state["frozen"])
-        self.actors.syncs = state["syncs"]
+        if self.actors is not None:
+            self.actors.frozen.load_state_dict(state["frozen"])
+            self.actors.syncs = state["syncs"]
         self.replay.load_state_dict(state["replay"])
         if self.demonstrations is not None:
             if "demonstrations" not in state:
@@ -254,7 +256,13 @@ def load_policy(path: str | Path):
     if state["algorithm"] == "ddpg":
         from acsla.learning.ddpg import DDPGPolicy, make_actor_critic
 
-        actor, _ = make_actor_critic(InputShapes.from_dict(state), net)
+        shapes = InputShapes.from_dict(state)
+        if "team_size" in state:  # independent learners: one actor per AUV
+            from acsla.learning.networks import TeamActor
+
+            actor = TeamActor([make_actor_critic(shapes, net)[0] for _ in range(int(state["team_size"]))])
+        else:
+            actor, _ = make_actor_critic(shapes, net)
         actor.load_state_dict(state["actor"])
         return DDPGPolicy(actor, float(state["max_turn"]), name="ACSLA-DDPG")
     raise ValueError(f"checkpoint {path}: no policy loader for algorithm {state['algorithm']!r}")

@@ -9,6 +9,7 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 
 _positive = require_positive
 TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see learning/sasf.py)
+LEARNERS = ("shared", "independent")  # one policy for the team (SASF) or one per AUV (learning/sasf.py)
 TEACHER_LOSSES = ("margin", "cross_entropy")  # the supervised term on demonstrations (learning/teacher.py)
 POOLS = ("average", "max", "none")  # how the networks meet other input shapes (learning/networks.py)
 
@@ -37,9 +38,15 @@ class SASFConfig:
     others_epsilon: float = 0.0  # DQN: exploration of the AUVs that act with the frozen copy
     others_noise: float = 0.0  # DDPG: exploration noise σ of the AUVs that act with the frozen copy
     train_on: str = "learner"  # whose transitions train: learner (the paper) or team (every AUV's)
+    # shared: SASF, one policy for every AUV (the paper); independent (DDPG only; the ablation's
+    # baseline, beyond the paper): each AUV its own actor, critic and replay of its own
+    # transitions, every AUV exploring; learner, sync_every, others_noise and train_on then unused.
+    learners: str = "shared"
 
     def check(self, prefix: str) -> None:
         _positive(prefix, sync_every=self.sync_every)
+        if self.learners not in LEARNERS:
+            raise ConfigError(f"{prefix}.learners", f"must be one of {', '.join(LEARNERS)}, got {self.learners!r}")
         if self.train_on not in TRAIN_ON:
             raise ConfigError(f"{prefix}.train_on", f"must be one of {', '.join(TRAIN_ON)}, got {self.train_on!r}")
         if not 0 <= self.others_epsilon <= 1 or self.learner < 0 or self.others_noise < 0:
@@ -212,6 +219,8 @@ class DQNConfig:
 
     def check(self, prefix: str) -> None:
         check_collection(self.env, self.collector)
+        if self.sasf.learners != "shared":
+            raise ConfigError("sasf.learners", f"independent learners are implemented for DDPG (train/ddpg.py), not DQN; got {self.sasf.learners!r}")
 
 
 @dataclass(frozen=True)

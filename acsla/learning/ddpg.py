@@ -2,6 +2,8 @@
 with soft target updates, the exploration-noise schedule, and a trained policy for evaluation."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModule
@@ -11,7 +13,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate
 from acsla.learning.config import DDPGSettings, NetSettings, TeacherSettings
 from acsla.learning.guard import check_update
 from acsla.learning.dqn import net_config
-from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes
+from acsla.learning.networks import OBS_KEYS, Actor, Critic, InputShapes, ShapeError, TeamActor
 from acsla.learning.sasf import agent_observations
 from acsla.learning.teacher import LastOutput, cloning_loss, joined, labelled_rows
 
@@ -99,13 +101,42 @@ class GradientStep:
         return total
 
 
+@dataclass
+class Learner:
+    """One actor-critic pair with its loss, optimisers and gradient step: SASF trains one for the
+    whole team, independent learners (sasf.learners) one per AUV."""
+
+    actor: Actor
+    critic: Critic
+    loss: DDPGLoss
+    actor_opt: torch.optim.Optimizer
+    critic_opt: torch.optim.Optimizer
+    step: GradientStep
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "actor_optimizer": self.actor_opt.state_dict(), "critic_optimizer": self.critic_opt.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.actor_opt.load_state_dict(state["actor_optimizer"])
+        self.critic_opt.load_state_dict(state["critic_optimizer"])
+
+
+def make_learner(shapes: InputShapes, net: NetSettings, cfg: DDPGSettings, teacher: TeacherSettings, max_abs_q: float = float("inf")) -> Learner:
+    actor, critic = make_actor_critic(shapes, net)
+    loss, target = make_loss(actor, critic, cfg)
+    actor_opt, critic_opt = optimizers(loss, cfg)
+    return Learner(actor, critic, loss, actor_opt, critic_opt, GradientStep(loss, target, actor_opt, critic_opt, actor, critic, cfg, teacher, max_abs_q=max_abs_q))
+
+
 def noise_at(step: int, cfg: DDPGSettings) -> float:
     frac = min(step / cfg.noise_steps, 1.0)
     return cfg.noise_start + frac * (cfg.noise_end - cfg.noise_start)
 
 
 class DDPGPolicy:
-    """A trained DDPG actor as a searcher: every AUV acts with the one shared actor, no noise."""
+    """A trained DDPG actor as a searcher: every AUV acts with the one shared actor (or, trained as
+    independent learners, with its own: a TeamActor), no noise."""
 
     def __init__(self, actor: nn.Module, max_turn: float, name: str = "ddpg"):
         self.actor = actor.eval()
@@ -114,6 +145,8 @@ class DDPGPolicy:
 
     def reset(self, task) -> None:
         self.actor.encoder.check(InputShapes.of(task))
+        if isinstance(self.actor, TeamActor) and task.scenario.team.num_auvs != len(self.actor.actors):
+            raise ShapeError(f"{self.name}: trained as independent learners, one actor per AUV of a team of {len(self.actor.actors)}; the scenario has {task.scenario.team.num_auvs} AUVs")
         if not np.isclose(task.scenario.team.max_turn, self.max_turn):
             raise ValueError(f"{self.name}: trained for θ_max = {np.degrees(self.max_turn):.1f}°, the scenario has {np.degrees(task.scenario.team.max_turn):.1f}°")
 

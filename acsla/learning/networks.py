@@ -181,3 +181,25 @@ class Critic(nn.Module):
 
     def forward(self, belief, position, cooperation, heading, ego, action) -> torch.Tensor:
         return self.head(torch.cat([self.encoder(belief, position, cooperation, heading, ego), action], dim=-1))
+
+
+class TeamActor(nn.Module):
+    """Independent learners' policy (sasf.learners: independent): one actor per AUV, actor i
+    turning AUV i. Inputs carry the team on the last axis before each observation's own (as the
+    shared actor's do: (N, ...) when flying, (B, N, ...) in training); the output is (..., N, 1)."""
+
+    def __init__(self, actors: list[Actor]):
+        super().__init__()
+        self.actors = nn.ModuleList(actors)
+
+    @property
+    def encoder(self) -> StateEncoder:
+        """What a policy checks the scenario's shapes against (every actor reads the same)."""
+        return self.actors[0].encoder
+
+    def forward(self, belief, position, cooperation, heading, ego) -> torch.Tensor:
+        axis = belief.ndim - 3  # the team's axis: belief is (..., N, H, W)
+        if belief.shape[axis] != len(self.actors):
+            raise ShapeError(f"the policy has one actor per AUV for a team of {len(self.actors)}, the scenario has {belief.shape[axis]} AUVs")
+        obs = (belief, position, cooperation, heading, ego)
+        return torch.stack([actor(*(v.select(axis, i) for v in obs)) for i, actor in enumerate(self.actors)], dim=axis)

@@ -63,6 +63,21 @@ class SASFActors:
         return (mu + scale * torch.randn(mu.shape, generator=generator)).clamp(-1.0, 1.0)
 
 
+class IndependentActors:
+    """Independent learners (sasf.learners: independent, the ablation's alternative to SASF):
+    every AUV acts with its own live actor (a TeamActor) and explores with the learner's noise;
+    there is no frozen copy to refresh."""
+
+    def __init__(self, team):
+        self.team = team
+
+    @torch.no_grad()
+    def act_continuous(self, obs: dict[str, torch.Tensor], sigma: float, others_sigma: float, generator: torch.Generator) -> torch.Tensor:
+        """(B, N, 1) actions in [-1, 1], Gaussian noise σ on every AUV (others_sigma unused)."""
+        mu = self.team(**obs)
+        return (mu + sigma * torch.randn(mu.shape, generator=generator)).clamp(-1.0, 1.0)
+
+
 def training_agents(train_on: str, learner: int, num_auvs: int) -> list[int]:
     """Whose transitions fill the replay buffer: the learner's (SASF as the paper has it) or, beyond
     the paper, every AUV's. Q-learning and DDPG are off-policy, so the frozen copy's transitions

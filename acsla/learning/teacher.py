@@ -84,15 +84,18 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
     return torch.cat(parts), times
 
 
-def pretrain(env, settings, demonstrations, update, optimizers: list, batch: int, n_step: int, gamma: float, seed: int, logger,
+def pretrain(env, settings, demonstrations: list, updates: list[Callable], optimizers: list, batch: int, n_step: int, gamma: float, seed: int, logger,
              measure: Callable[[], dict[str, float]] = dict, progress: bool = False) -> None:
     """The teacher phase before RL: `settings.steps` of demonstrations into the `demonstrations`
-    buffer, then `settings.pretrain_updates` calls of `update(None, shown)` at Adam's learning
-    rate `settings.lr` (the optimisers get their own rates back afterwards). `measure`'s figures
-    (how well the network imitates) are logged as teacher/<name>_before, ahead of the updates."""
+    buffers, then `settings.pretrain_updates` calls of each `updates[j](None, shown)` on shown
+    rows of its buffer, at Adam's learning rate `settings.lr` (the optimisers get their own rates
+    back afterwards). One buffer holds every AUV's transitions (SASF); one per AUV (independent
+    learners) holds that AUV's alone. `measure`'s figures (how well the networks imitate) are
+    logged as teacher/<name>_before, ahead of the updates."""
     shown, lengths = demonstrate(env, Teacher(settings.policy, env, seed), settings.steps, n_step, gamma, seed, progress)
-    demonstrations.extend(shown)
-    del shown  # the buffer holds its own copy
+    for agent, buffer in enumerate(demonstrations):  # rows are scenario-major: AUV i's every N-th
+        buffer.extend(shown[agent::len(demonstrations)] if len(demonstrations) > 1 else shown)
+    del shown  # the buffers hold their own copies
     logger.log_scalar("teacher/episodes", len(lengths), step=0)
     logger.log_scalar("teacher/search_time", float(np.mean(lengths)) if lengths else float("nan"), step=0)
     for name, value in measure().items():
@@ -101,7 +104,8 @@ def pretrain(env, settings, demonstrations, update, optimizers: list, batch: int
     for o in optimizers:
         for g in o.param_groups:
             g["lr"] = settings.lr
-    losses = [update(None, demonstrations.sample(batch)) for _ in tqdm(range(settings.pretrain_updates), desc="pretrain", unit="update", disable=not progress)]
+    losses = [update(None, buffer.sample(batch)) for _ in tqdm(range(settings.pretrain_updates), desc="pretrain", unit="update", disable=not progress)
+              for update, buffer in zip(updates, demonstrations)]
     for o, lrs in zip(optimizers, rates):
         for g, lr in zip(o.param_groups, lrs):
             g["lr"] = lr

@@ -1,0 +1,72 @@
+"""train/ablate_rewards.py on a tiny grid: the variants' table, its paired column and the
+baselines on the same episodes; a grid without the ablation's axes is one line."""
+import csv
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from acsla import paths
+from tiny_training import REPLAY
+
+SCRIPT = runpy.run_path(str(paths.TRAIN / "ablate_rewards.py"))
+GRID = {
+    "run": "train",
+    "overrides": {"episode.k_max": 12},
+    "axes": {"reward": {"full": {}, "uncertainty": {"reward.beta7": 0.0}}, "train.seed": [0]},
+    "train": {"config": "small.yaml", "settings": {
+        "net.map_channels": [4], "net.coop_channels": [4], "net.hidden": 16, "net.ego_channels": [4], "dqn.warmup": 16, "dqn.batch": 16, "dqn.buffer": REPLAY,
+        "run.total_steps": 8, "run.checkpoint_every": 4, "run.log_every": 4, "run.keep_policies": True}},
+    "evaluate": {"episodes": 3, "seed": 700},
+}
+
+
+def episodes(folder: Path) -> list[dict]:
+    with (folder / "episodes.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_ablation_table_pairs_every_row_with_the_full_reward_on_the_same_episodes(tmp_path):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(yaml.safe_dump(GRID, sort_keys=False))
+    out = tmp_path / "out"
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(out), "--baselines", "random", "greedy", "--workers", "1"]) == 0
+    lines = (out / "ablation.md").read_text().splitlines()
+    assert lines[0].startswith("Reward ablation: DQN, 8 env steps x 2 scenarios, training seeds [0]; the means over seeds of the means over 3 unseen episodes (seeds 700-702)")
+    rows = [line.split(" | ") for line in lines[4:]]
+    assert [r[0].lstrip("| ") for r in rows] == ["all terms", "without uncertainty (beta7 = 0)", "random (no training)", "greedy (no training)"]
+    assert rows[0][3] == "+0.0 ± 0.0"
+    time = {}
+    for name, folder in [("full", out / "sweep" / "reward=full__train.seed=0" / "eval"), ("uncertainty", out / "sweep" / "reward=uncertainty__train.seed=0" / "eval")]:
+        time[name] = {int(r["seed"]): float(r["search_time"]) for r in episodes(folder)}
+    for r in episodes(out / "baselines"):
+        time.setdefault(r["policy"], {})[int(r["seed"])] = float(r["search_time"])
+    assert all(sorted(t) == [700, 701, 702] for t in time.values())
+    for row, name in zip(rows[1:], ["uncertainty", "random", "greedy"]):
+        gaps = np.array([time[name][e] - time["full"][e] for e in (700, 701, 702)])
+        assert row[3] == f"{gaps.mean():+.1f} ± {gaps.std(ddof=1) / np.sqrt(3):.1f}", (name, row)
+        assert float(row[2]) == pytest.approx(np.mean(list(time[name].values())), abs=0.05)
+    with (out / "ablation.csv").open() as f:
+        assert [r["variant"] for r in csv.DictReader(f)] == ["full", "uncertainty"]
+    # --last 2: each run's two kept policies (steps 4 and 8) fly the same episodes, and a row is their mean
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(out), "--baselines", "random", "greedy", "--workers", "1", "--last", "2"]) == 0
+    lines = (out / "ablation.md").read_text().splitlines()
+    assert "x the last 2 kept policies of each run (steps 4, 8)" in lines[0]
+    for label, cell in [("all terms", "reward=full__train.seed=0"), ("without uncertainty (beta7 = 0)", "reward=uncertainty__train.seed=0")]:
+        flown = episodes(out / "last" / cell)
+        assert sorted({Path(r["policy"]).name for r in flown}) == ["step_4.pt", "step_8.pt"] and len(flown) == 6
+        row = next(line.split(" | ") for line in lines if line.startswith(f"| {label} |"))
+        assert float(row[2]) == pytest.approx(np.mean([float(r["search_time"]) for r in flown]), abs=0.05)
+
+
+def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, capsys):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(yaml.safe_dump({**GRID, "axes": {"train.seed": [0]}}, sort_keys=False))
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "acsla: error: --grid: an ablation grid has the axes reward (named variants, the full reward first) and train.seed"
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--last", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "acsla: error: --last: must be >= 1, got 0"
+    assert not (tmp_path / "out").exists()
