@@ -99,7 +99,7 @@ class Autopilot:
         time_to_go = max(self.ticks_per_step - self.tick, 1) * self.control_period
         self.tick += 1
         _setpoints(self.nominal, p.auv_headings(), p.auv_depths(), self.active, time_to_go, self.max_rate, self.speed, self.depth, self.depth_gain, self.max_heave_rate, self._setpoint)
-        p.set_servo_setpoints(self._setpoint[0], self._setpoint[1], self._setpoint[2])
+        p.set_servo_rows(self._setpoint)
 
 
 @numba.njit(cache=True, nogil=True)

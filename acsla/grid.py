@@ -41,7 +41,9 @@ def cells_clear_of(region: Region, obstacles: tuple[Obstacle, ...] | list[Obstac
 
 def pair_distances(positions: np.ndarray) -> np.ndarray:
     """(N, N) horizontal distances between AUVs, +inf on the diagonal."""
-    xy = np.asarray(positions)[:, :2]
-    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
+    xy = np.asarray(positions, dtype=float)[:, :2]
+    square = xy[:, None] - xy[None]
+    square *= square
+    d = np.sqrt(square[..., 0] + square[..., 1])  # np.linalg.norm(axis=-1)'s sum, without its overhead
+    d.ravel()[:: len(d) + 1] = np.inf  # the diagonal
     return d

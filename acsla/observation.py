@@ -165,9 +165,7 @@ class ObservationBuilder:
         rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
         inside = np.abs(rel) <= self._cooperation_reach
         shows = real & inside[..., 0] & inside[..., 1]
-        placed = np.where(shows[..., None], rel, self._far_cooperation)
-        bumps = gaussian_bumps(placed.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma).reshape(*others.shape, 2 * self.half, 2 * self.half)
-        cooperation = bumps.sum(axis=1)  # in ascending j, as the dense sum over all pairs
+        cooperation = self._cooperation(rel, shows)
         ego = self.egocentric(P, xy, headings, rel, real)
         if self.route is not None:
             if route is None:
@@ -181,6 +179,22 @@ class ObservationBuilder:
             "heading": heading,
             "ego": ego,
         }
+
+    def _cooperation(self, rel: np.ndarray, shows: np.ndarray) -> np.ndarray:
+        """(N, 2R, 2R) float64: the sum over each AUV's K slots of a bump at `rel` [i, k] where it
+        `shows`, in ascending k. A slot that does not show is a bump placed FAR_SIGMAS away, exactly
+        0.0 everywhere: it is written as zeros instead of computed (the exp of a few thousand
+        exponents that are known to give 0), and the sum takes the same terms."""
+        n, k = shows.shape
+        size = 2 * self.half
+        if shows.all():
+            bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma)
+        else:
+            bumps = np.zeros((n * k, size, size))
+            flat = shows.ravel()
+            if flat.any():
+                bumps[flat] = gaussian_bumps(rel.reshape(-1, 2)[flat], self.offsets, self.offsets, self.neighbour_sigma)
+        return bumps.reshape(n, k, size, size).sum(axis=1)  # in ascending j, as the dense sum over all pairs
 
     def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
         """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0

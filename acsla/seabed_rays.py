@@ -52,9 +52,13 @@ class SeabedTracer:
         Each end must lie on the surface (as a sonar's cell point does): h = 0 there, so every
         segment hits. The part of a segment outside the grid's extent meets no seabed."""
         o = np.ascontiguousarray(origins, dtype=float)
-        delta = np.asarray(ends, dtype=float) - o
+        return self.first_hit_along(o, np.asarray(ends, dtype=float) - o)
+
+    def first_hit_along(self, origins: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """first_hit of the segments origins -> origins + delta, for a caller that has the
+        contiguous (M, 3) float arrays already (the sonar's scan: no second subtraction)."""
         length = np.sqrt(np.einsum("mk,mk->m", delta, delta))
-        s = _first_hits(o, delta, self._per_grid, self._top, self._depth, self.nx, self.ny, float(self._highest), self._tables, self._levels, self._blocks)
+        s = _first_hits(origins, delta, self._per_grid, self._top, self._depth, self.nx, self.ny, float(self._highest), self._tables, self._levels, self._blocks)
         return s * length
 
 

@@ -82,6 +82,12 @@ class World:
         """The decision period's physics steps; with `on_pause`, split into `pauses` equal runs with
         the callback after each (a video writes its frames there)."""
         substeps = self.scenario.physics.substeps
+        if pauses <= 1:  # the usual call: the split below is [substeps]
+            if substeps:
+                self.physics.step(substeps)
+                if on_pause is not None:
+                    on_pause()
+            return
         for n in np.diff(np.linspace(0, substeps, max(pauses, 1) + 1).round().astype(int)):
             if n:
                 self.physics.step(int(n))

@@ -129,12 +129,8 @@ class Sonar:
         The same answer as cast_mujoco at a fraction of its cost: the seabed's first hit comes
         from the seabed tracer, and only rays that pass near another geom go to MuJoCo (which then
         sees everything but the seabed mesh); the nearer hit wins."""
-        ends = self.cell_points[cell]
-        starts = origins[auv]
-        delta = ends - starts
-        expected = np.linalg.norm(delta, axis=-1)
-        unit = delta / expected[:, None]
-        dist = self.tracer.first_hit(starts, ends)
+        starts, delta, expected, unit = _rays(np.ascontiguousarray(origins, dtype=float), auv, cell, self.cell_points)
+        dist = self.tracer.first_hit_along(starts, delta)
         geom = np.full(auv.size, self.physics.seabed_mesh_geom, dtype=np.int32)
         near = self.occluders.near(origins, starts, auv, unit, dist)
         if near.size:
@@ -156,9 +152,11 @@ class Sonar:
         dist = np.empty(auv.size)
         geom = np.empty(auv.size, dtype=np.int32)
         m, d = self.physics.model.ptr, self.physics.data.ptr
-        bounds = np.searchsorted(auv, np.arange(self.physics.num_auvs + 1))
-        for i in np.flatnonzero(np.diff(bounds)):
+        bounds = np.searchsorted(auv, np.arange(self.physics.num_auvs + 1)).tolist()  # Python ints: a loop over a few AUVs
+        for i in range(self.physics.num_auvs):
             lo, hi = bounds[i], bounds[i + 1]
+            if lo == hi:
+                continue
             vec = np.ascontiguousarray(unit[lo:hi]).ravel()
             mujoco.mj_multiRay(m, d, origins[i], vec, groups, 1, int(self.physics.hull_body[i]), geom[lo:hi], dist[lo:hi], None, hi - lo, self.cutoff)
         return dist, geom
@@ -167,18 +165,13 @@ class Sonar:
         """Observations of every (active) AUV; a failed sonar reports nothing."""
         origins = self.physics.sonar_origins()
         auv, cell = self.candidates(origins)
-        if active is not None:
+        if active is not None and not active.all():
             keep = active[auv]
             auv, cell = auv[keep], cell[keep]
         dist, geom, expected = self.cast(origins, auv, cell)
-        seabed_hit = (geom == self.physics.seabed_mesh_geom) & (np.abs(dist - expected) <= self.cfg.occlusion_tolerance)
-        own_target = (geom >= 0) & (self._geom_cell[np.maximum(geom, 0)] == cell)
-        visible = seabed_hit | own_target
-        occluded = np.bincount(auv[~visible & (geom >= 0)], minlength=self.physics.num_auvs)
-        keep = visible & (dist <= self.cfg.d_max)
-        auv, cell, rng_d = auv[keep], cell[keep], dist[keep]
+        auv, cell, rng_d, target, occluded = _visible(auv, cell, dist, geom, expected, self.physics.seabed_mesh_geom, self.cfg.occlusion_tolerance, self.cfg.d_max, self._geom_cell, self.truth, self.physics.num_auvs)
         p_d, p_f = detection_probabilities(rng_d, self.cfg)
-        outcome = rng.random(rng_d.size) < np.where(self.truth[cell], p_d, p_f)
+        outcome = rng.random(rng_d.size) < np.where(target, p_d, p_f)
         return SonarScan(auv, cell, rng_d, p_d, p_f, outcome, occluded)
 
 
@@ -237,6 +230,57 @@ def _near(centres, radius, own, origins, starts, auv, unit, length):  # pragma: 
                 found += 1
                 break
     return rays[:found]
+
+
+# --- a scan's array glue, compiled (a few hundred rays: numpy's per-call cost was the cost); each
+# the numpy expression it replaced, operation for operation, so every scan is the same bits -----
+@numba.njit(cache=True, nogil=True)
+def _rays(origins, auv, cell, cell_points):  # pragma: no cover - compiled
+    """Sonar.cast's rays: starts = origins[auv], delta = cell_points[cell] - starts, expected =
+    np.linalg.norm(delta, axis=-1) (numpy's reduce over the 3 squares: (x² + y²) + z²) and
+    unit = delta / expected."""
+    m = auv.size
+    starts, delta, unit = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    expected = np.empty(m)
+    for r in range(m):
+        a, c = auv[r], cell[r]
+        for k in range(3):
+            starts[r, k] = origins[a, k]
+            delta[r, k] = cell_points[c, k] - origins[a, k]
+        x, y, z = delta[r, 0], delta[r, 1], delta[r, 2]
+        norm = np.sqrt((x * x + y * y) + z * z)
+        expected[r] = norm
+        for k in range(3):
+            unit[r, k] = delta[r, k] / norm
+    return starts, delta, expected, unit
+
+
+@numba.njit(cache=True, nogil=True)
+def _visible(auv, cell, dist, geom, expected, seabed_geom, tolerance, d_max, geom_cell, truth, num_auvs):  # pragma: no cover - compiled
+    """Sonar.scan's sorting of the cast rays: a ray sees its cell if it ends on the cell's seabed
+    point (within the tolerance) or on the cell's own target; a ray stopped by another geom counts
+    as occluded for its AUV. Returns the visible pairs within d_max (auv, cell, range, whether the
+    cell holds a target) in ray order, and the occluded counts per AUV."""
+    m = auv.size
+    keep = np.empty(m, np.int64)
+    occluded = np.zeros(num_auvs, np.int64)
+    found = 0
+    for r in range(m):
+        g = geom[r]
+        seabed_hit = g == seabed_geom and abs(dist[r] - expected[r]) <= tolerance
+        own_target = g >= 0 and geom_cell[max(g, 0)] == cell[r]
+        visible = seabed_hit or own_target
+        if not visible and g >= 0:
+            occluded[auv[r]] += 1
+        if visible and dist[r] <= d_max:
+            keep[found] = r
+            found += 1
+    keep = keep[:found]
+    seen = cell[keep]
+    target = np.empty(found, np.bool_)
+    for r in range(found):
+        target[r] = truth[seen[r]]
+    return auv[keep], seen, dist[keep], target, occluded
 
 
 @numba.njit(cache=True, nogil=True)

@@ -175,6 +175,7 @@ class WorldPhysics(dm_mujoco.Physics):
         self._z = evenly_spaced(d.qpos, self.qpos_adr + 2)
         self._servo_ctrl = {kind: evenly_spaced(d.ctrl, index) for kind, index in self.act.items()}
         self._yaw_clamped = np.zeros(self.num_auvs, dtype=bool)
+        self._any_clamped = False  # _yaw_clamped.any(), kept by the kernels that write it: the step loop tests it ~20 times a decision step
         self._yaw_target = np.zeros(self.num_auvs)
         self._unreleased_steps = 1
         self._servos_on = not (m.opt.disableactuator >> SERVO_GROUP) & 1
@@ -210,14 +211,14 @@ class WorldPhysics(dm_mujoco.Physics):
             if self._phase == 0:
                 self.controller.update()
             block = min(nstep, self.control_every - self._phase)
-            if self._yaw_clamped.any():
+            if self._any_clamped:
                 # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, after
                 # each of which a servo is released the moment it would reach its setpoint (the
                 # velocity servo, too, tests its clamp every step); the physics step in which the
                 # last one is released ends in fine steps, the rest of the block runs coarse.
                 m.opt.timestep = self._clamped_timestep
                 left = block * CLAMPED_REFINE
-                while left and self._yaw_clamped.any():
+                while left and self._any_clamped:
                     run = min(left, self._unreleased_steps)  # no release test where none can release
                     mujoco.mj_step(m, d, run)
                     left -= run
@@ -242,6 +243,7 @@ class WorldPhysics(dm_mujoco.Physics):
         """Episode start: the next step begins with a control tick, every yaw servo unclamped."""
         self._phase = 0
         self._yaw_clamped[:] = False
+        self._any_clamped = False
         if self.yaw_split and self._servos_on:
             self._yaw_damping[:] = self.yaw_gain
 
@@ -305,10 +307,21 @@ class WorldPhysics(dm_mujoco.Physics):
         else:
             ctrl["yaw"][:] = yaw_rate
 
+    def set_servo_rows(self, setpoint: np.ndarray) -> None:
+        """set_servo_setpoints(*setpoint) for a (3, N) float array of speed, yaw rate and heave rate
+        rows: with the split yaw servo one compiled call (the autopilot's control tick, ten a
+        decision step, whose numpy assignments and calls cost more than the arithmetic)."""
+        if not self.yaw_split:
+            self.set_servo_setpoints(setpoint[0], setpoint[1], setpoint[2])
+            return
+        ctrl = self._servo_ctrl
+        self._any_clamped = _servo_rows(setpoint, ctrl["surge"], ctrl["heave"], ctrl["yaw"], self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servos_on)
+        self._unreleased_steps = 1  # as command_yaw
+
     def command_yaw(self, rate: np.ndarray) -> None:
         """Split yaw servo: a new setpoint clamps the servo where the velocity servo would (its
         error times kv beyond ±F): damping off, the motor at ±F, until _release_yaw."""
-        _command_yaw(np.asarray(rate, dtype=float), self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
+        self._any_clamped = _command_yaw(np.asarray(rate, dtype=float), self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
         self._unreleased_steps = 1  # the first refined step tests the release
 
     def _release_yaw(self) -> None:
@@ -321,7 +334,7 @@ class WorldPhysics(dm_mujoco.Physics):
         calls). The fluid torque opposes the yaw rate and grows with it, so a clamped hull's
         yaw acceleration only falls as it closes on its setpoint: `reach` bounds every coming
         step's (with a margin for the sway and roll coupling)."""
-        self._unreleased_steps = _release_yaw(self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia, self._clamped_timestep, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
+        self._unreleased_steps, self._any_clamped = _release_yaw_any(self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia, self._clamped_timestep, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
 
     def enable_actuator_group(self, group: int, enabled: bool) -> None:
         """Switch an actuator group on or off; the split yaw servo's damping goes with its group."""
@@ -332,6 +345,7 @@ class WorldPhysics(dm_mujoco.Physics):
             self._servos_on = enabled
             if self.yaw_split:
                 self._yaw_clamped[:] = False
+                self._any_clamped = False
                 self._yaw_damping[:] = self.yaw_gain if enabled else 0.0
 
     def seabed_contacts(self) -> int:
@@ -388,16 +402,36 @@ def _apply_yaw(i, direction, target, gain, limit, clamped, damping, ctrl, servos
 
 @numba.njit(cache=True, nogil=True)
 def _command_yaw(rate, target, yaw_rate, gain, limit, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
+    """WorldPhysics.command_yaw; returns whether any servo is clamped (clamped.any())."""
+    any_clamped = False
     for i in range(rate.size):
         target[i] = rate[i]
         error = target[i] - yaw_rate[i]
         clamped[i] = gain[i] * abs(error) >= limit[i]
         _apply_yaw(i, np.sign(error), target, gain, limit, clamped, damping, ctrl, servos_on)
+        any_clamped = any_clamped or clamped[i]
+    return any_clamped
+
+
+@numba.njit(cache=True, nogil=True)
+def _servo_rows(setpoint, surge, heave, yaw, target, yaw_rate, gain, limit, clamped, damping, servos_on):  # pragma: no cover - compiled
+    """WorldPhysics.set_servo_setpoints with the split yaw servo, from (3, N) rows: surge and heave
+    controls, then command_yaw; returns whether any servo is clamped."""
+    for i in range(setpoint.shape[1]):
+        surge[i] = setpoint[0, i]
+        heave[i] = setpoint[2, i]
+    return _command_yaw(setpoint[1], target, yaw_rate, gain, limit, clamped, damping, yaw, servos_on)
 
 
 @numba.njit(cache=True, nogil=True)
 def _release_yaw(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
     """WorldPhysics._release_yaw; returns the refined steps that cannot release any servo."""
+    return _release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on)[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def _release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
+    """_release_yaw's steps, and whether any servo is still clamped (clamped.any())."""
     n = target.size
     soonest = np.inf
     direction = np.empty(n)
@@ -414,5 +448,5 @@ def _release_yaw(target, yaw_rate, fluid, gain, limit, inertia, timestep, clampe
         _apply_yaw(i, direction[i], target, gain, limit, clamped, damping, ctrl, servos_on)
         any_clamped = any_clamped or clamped[i]
     if any_clamped:
-        return max(1, int(min(soonest, 1e6)))
-    return CLAMPED_REFINE
+        return max(1, int(min(soonest, 1e6))), True
+    return CLAMPED_REFINE, False

@@ -71,3 +71,52 @@ def test_yaw_servo_kernels_equal_the_numpy_form():
             want = numpy_release(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped.copy(), ctrl.copy(), servos_on)
             steps = W._release_yaw(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, damping, ctrl, servos_on)
             assert same(clamped, want[0]) and same(damping, want[1]) and same(ctrl, want[2]) and steps == want[3]
+
+
+def test_release_flag_and_servo_rows_equal_their_numpy_forms():
+    """_release_yaw_any's flag is clamped.any() (the step loop tests the flag instead of the
+    array), and _servo_rows writes what set_servo_setpoints' assignments and command_yaw wrote."""
+    rng = np.random.default_rng(3)
+    for n in (1, 4, 16):
+        for trial in range(200):
+            gain, limit, inertia = rng.uniform(100, 3000, n), rng.uniform(5, 50, n), rng.uniform(0.2, 3, n)
+            yaw_rate, fluid = rng.normal(0, 0.3, n), rng.normal(0, 10, n)
+            setpoint = rng.normal(0, 0.3, (3, n))
+            servos_on = bool(trial % 5)
+            state = [np.zeros(n), np.zeros(n, bool), np.zeros(n), np.zeros(n)]  # target, clamped, damping, yaw ctrl
+            want = [a.copy() for a in state]
+            any_clamped = W._command_yaw(setpoint[1].copy(), want[0], yaw_rate, gain, limit, want[1], want[2], want[3], servos_on)
+            assert any_clamped == want[1].any()
+            surge, heave = np.zeros(n), np.zeros(n)
+            got = W._servo_rows(setpoint, surge, heave, state[3], state[0], yaw_rate, gain, limit, state[1], state[2], servos_on)
+            assert got == any_clamped and same(surge, setpoint[0]) and same(heave, setpoint[2])
+            assert all(same(a, b) for a, b in zip(state, want))
+            yaw_rate = yaw_rate + rng.normal(0, 0.05, n)
+            target, clamped, damping, ctrl = want
+            steps, flag = W._release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, damping, ctrl, servos_on)
+            assert flag == clamped.any() and steps == numpy_release(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, ctrl, servos_on)[3]
+
+
+def test_the_clamp_flag_follows_the_servos_through_episodes():
+    """WorldPhysics keeps _any_clamped in step with _yaw_clamped: at every decision step of two
+    episodes (the reset in between clears both), and when the servo group is switched."""
+    from acsla.simulation import World
+    from acsla.world import SERVO_GROUP
+
+    world = World("paper", seed=4)
+    physics = world.physics
+    rng = np.random.default_rng(4)
+    seen = set()
+    for episode in range(2):
+        world.reset()
+        assert physics._any_clamped is False and not physics._yaw_clamped.any()
+        for _ in range(30):
+            world.step(rng.uniform(-world.scenario.team.max_turn, world.scenario.team.max_turn, world.num_auvs))
+            assert physics._any_clamped == physics._yaw_clamped.any()
+            seen.add(bool(physics._any_clamped))
+            physics.command_yaw(rng.normal(0, 0.5, world.num_auvs))  # a mid-step setpoint, as a test may set one
+            assert physics._any_clamped == physics._yaw_clamped.any()
+            seen.add(bool(physics._any_clamped))
+    assert seen == {True, False}
+    physics.enable_actuator_group(SERVO_GROUP, False)
+    assert physics._any_clamped is False and not physics._yaw_clamped.any()
