@@ -13,7 +13,7 @@ from acsla.seabed import SeabedMap
 
 # The planners.* fields that shape the lane plan, and so observation.route's lanes as well as the
 # lawnmower's (the last: whether a lap's end empties the route); acsla.policies.OWN_FIELDS lists
-# them as the lawnmower's, so a results folder keeps them compared while a route policy's rows are there.
+# them among the lawnmower's, and acsla.evaluate keeps them compared while a route policy's rows are there.
 ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire")
 
 

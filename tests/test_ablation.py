@@ -66,7 +66,14 @@ def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, ca
     grid.write_text(yaml.safe_dump({**GRID, "axes": {"train.seed": [0]}}, sort_keys=False))
     assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "acsla: error: --grid: an ablation grid has the axes reward (named variants, the full reward first) and train.seed"
+    assert err == "acsla: error: --grid: an ablation grid has run: train and the axes reward (named variants, the full reward first, with no fields) and train.seed, nothing else"
+    first_not_full = {**GRID, "axes": {"reward": {"uncertainty": {"reward.beta7": 0.0}, "full": {}}, "train.seed": [0]}}
+    grid.write_text(yaml.safe_dump(first_not_full, sort_keys=False))
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out")]) == 2
+    assert "the full reward first, with no fields" in capsys.readouterr().err
+    grid.write_text(yaml.safe_dump(GRID, sort_keys=False))
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--baselines", "random", "gredy"]) == 2
+    assert capsys.readouterr().err.strip().startswith("acsla: error: --baselines: unknown planner 'gredy' (known: ")
     assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--last", "0"]) == 2
     assert capsys.readouterr().err.strip() == "acsla: error: --last: must be >= 1, got 0"
     assert not (tmp_path / "out").exists()

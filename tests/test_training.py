@@ -354,6 +354,10 @@ def test_independent_learners_train_one_actor_per_auv_and_resume_identically(tmp
     with torch.no_grad():
         each = [float(policy.actor.actors[i](**{k: torch.from_numpy(v[i]) for k, v in obs.items()})) for i in range(4)]
     assert np.allclose(turns, policy.max_turn * np.array(each), atol=1e-6)
+    from acsla.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^ddpg.warmup: must be at most each independent learner's share of ddpg.buffer \(60 // 4 AUVs = 15\), got 20$"):
+        ddpg_run(tmp_path / "small_buffer", 5, **{**changes, "ddpg.buffer": 60})
     policy.reset(make_env(load_scenario("paper", **{"episode.k_max": 20})).task)
     with pytest.raises(ShapeError, match=r"^ACSLA-DDPG: trained as independent learners, one actor per AUV of a team of 4; the scenario has 3 AUVs$"):
         policy.reset(make_env(load_scenario("paper", **{"team.num_auvs": 3, "episode.k_max": 20})).task)
@@ -374,7 +378,14 @@ def test_demonstration_rows_are_scenario_major_so_every_nth_is_one_auvs():
     td = TensorDict({("agents", "observation", k): v for k, v in obs.items()} | {("next", "agents", "observation", k): v for k, v in obs.items()}
                     | {("agents", "action"): torch.zeros(b, n, 1), ("next", "agents", "reward"): torch.zeros(b, n, 1), ("next", "done"): torch.zeros(b, 1, dtype=torch.bool),
                        ("next", "terminated"): torch.zeros(b, 1, dtype=torch.bool)}, batch_size=(b,))
-    rows = torch.cat([agent_transitions(td, list(range(n)))] * 2)  # two steps, as the n-step window's output
+    window, parts = NStepWindow(2, 0.9), []
+    for _ in range(3):  # as demonstrate() collects them: the n-step window's output, then its flush
+        ready = window.push(agent_transitions(td, list(range(n))))
+        if ready is not None:
+            parts.append(ready)
+    parts.append(window.flush())
+    rows = torch.cat(parts)
+    assert len(rows) == 3 * b * n
     for i in range(n):
         assert (rows[i::n].get(("observation", "belief"))[:, 0, 0] == i).all()
 

@@ -63,9 +63,12 @@ def variant_label(name: str, fields: dict) -> str:
     train.* field), "all terms, <field> = <value>"."""
     if not fields:
         return "all terms"
+    def shown(key: str, value) -> str:
+        return f"{key.removeprefix('train.') if key.startswith('train.') else key.split('.')[-1]} = {value:g}" if isinstance(value, (int, float)) else f"{key.removeprefix('train.')} = {value}"
+
     if all(key.startswith("train.") for key in fields):
-        return "all terms, " + ", ".join(f"{key.removeprefix('train.')} = {value}" for key, value in fields.items())
-    return f"without {name} (" + ", ".join(f"{key.split('.')[-1]} = {value:g}" for key, value in fields.items()) + ")"
+        return "all terms, " + ", ".join(shown(key, value) for key, value in fields.items())
+    return f"without {name} (" + ", ".join(shown(key, value) for key, value in fields.items()) + ")"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,17 +88,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out, path = Path(args.out), Path(args.grid)
     try:
-        if args.last < 1:
-            raise ConfigError("--last", f"must be >= 1, got {args.last}")
+        check_arguments(args)
         data = read_yaml(path, what="--grid")
-        if AXIS not in data.get("axes", {}) or SEED_AXIS not in data.get("axes", {}):
-            raise ConfigError("--grid", f"an ablation grid has the axes {AXIS} (named variants, the full reward first) and {SEED_AXIS}")
+        check_grid(data)
         if args.seeds is not None:
             data["axes"][SEED_AXIS] = args.seeds
         if args.steps is not None:
-            data["train"].setdefault("settings", {}).update({"run.total_steps": args.steps, "run.checkpoint_every": args.steps})
+            settings = data["train"].setdefault("settings", {})
+            settings["run.total_steps"] = args.steps
+            if "run.checkpoint_every" in settings:  # a grid that checkpoints at its end (train/ablation_grid.yaml) goes on doing so
+                settings["run.checkpoint_every"] = args.steps
             if data["train"].get("algorithm", "dqn") == "dqn":
-                data["train"]["settings"]["dqn.epsilon_steps"] = args.steps // 2
+                settings["dqn.epsilon_steps"] = args.steps // 2
         grid = sweep.grid_from(data, path)
         sweep.run(grid, out / "sweep", args.backend, args.address, args.workers)
         cells = [(cell, *flights(cell, out, args.last, args.workers)) for cell in grid.cells]
@@ -133,6 +137,29 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def check_arguments(args) -> None:
+    """One-line errors for bad options, before anything trains."""
+    from acsla.config import ConfigError
+    from acsla.policies import PLANNERS
+
+    if args.last < 1:
+        raise ConfigError("--last", f"must be >= 1, got {args.last}")
+    unknown = [name for name in args.baselines if name not in PLANNERS]
+    if unknown:
+        raise ConfigError("--baselines", f"unknown planner {unknown[0]!r} (known: {', '.join(PLANNERS)})")
+
+
+def check_grid(data: dict) -> None:
+    """An ablation grid trains (run: train) over exactly the axes reward (named variants, the
+    first the full reward: no fields) and train.seed: its rows are paired on episodes, so every
+    cell flies the same scenario."""
+    from acsla.config import ConfigError
+
+    axes = data.get("axes") if isinstance(data.get("axes"), dict) else {}
+    if data.get("run") != "train" or set(axes) != {AXIS, SEED_AXIS} or not isinstance(axes[AXIS], dict) or not axes[AXIS] or next(iter(axes[AXIS].values())):
+        raise ConfigError("--grid", f"an ablation grid has run: train and the axes {AXIS} (named variants, the full reward first, with no fields) and {SEED_AXIS}, nothing else")
+
+
 def flights(cell, out: Path, last: int, workers: int) -> tuple[Path, list[dict], list[int]]:
     """The evaluation folder and episodes of one cell's run, and the training steps of the
     policies that flew them: the sweep's own (its final policy),
@@ -146,9 +173,10 @@ def flights(cell, out: Path, last: int, workers: int) -> tuple[Path, list[dict],
     job = cell.job
     if last == 1:
         return cell.results(out / "sweep"), next(iter(sweep.cell_rows(cell, out / "sweep").values())), [job.train["config"]["run"]["total_steps"]]
-    kept = sorted((out / "sweep" / cell.name / "policies").glob("step_*.pt"), key=lambda p: int(p.stem.removeprefix("step_")))
+    steps = {int(p.stem.removeprefix("step_")): p for p in (out / "sweep" / cell.name / "policies").glob("step_*.pt")}
+    kept = [steps[k] for k in sorted(steps) if k > 0]  # step 0: a teacher's pretraining alone, no RL
     if len(kept) < last:
-        raise ConfigError("--last", f"cell {cell.name} kept {len(kept)} policies, fewer than {last} (train with run.keep_policies: true)")
+        raise ConfigError("--last", f"cell {cell.name} kept {len(kept)} policies after RL steps, fewer than {last} (train with run.keep_policies: true)")
     policies = [str(p.resolve()) for p in kept[-last:]]
     scenario = build(Scenario, json.loads(json.dumps(job.scenario)))
     folder = out / "last" / cell.name

@@ -38,6 +38,8 @@ VALUE_PREFIX = "value_network_params.module."  # the critic's entries in DDPGLos
 def networks(path: str | Path) -> tuple[Actor, Critic | None, dict]:
     """The checkpoint's actor, its critic (None if it holds no training state) and its state."""
     state = load_checkpoint(path, algorithm="ddpg")
+    if "team_size" in state:
+        raise SystemExit(f"{path}: trained as independent learners (one actor and critic per AUV); the probe reads one shared actor and critic")
     actor, critic = make_actor_critic(InputShapes.from_dict(state), build(NetSettings, state["config"]["net"], "net"))
     actor.load_state_dict(state["actor"])
     if "loss" not in state:

@@ -24,10 +24,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from acsla.config import to_dict
+from acsla.config import ConfigError, to_dict
 from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_learner, noise_at
+from acsla.learning.checkpoint import CheckpointError
 from acsla.learning.guard import TrainingDiverged, diverged
 from acsla.learning.nstep import NStepWindow
 from acsla.learning.networks import TeamActor
@@ -50,11 +51,14 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
 
     # --- networks, loss, replay ------------------------------------------------------------------
     # SASF: one learner for the team, its transitions those of training_agents; independent
-    # learners: one per AUV, each with its own replay (a share of ddpg.buffer and of the
-    # demonstrations, so that each holds as many env steps as SASF's) of its own transitions.
+    # learners: one per AUV, each with its own replay of its own transitions (a 1/N share of
+    # ddpg.buffer and of the demonstrations: as many env steps as SASF's under train_on: team).
+    # Each waits for ddpg.warmup transitions of its own before its first update.
     shapes = input_shapes(env)
     independent = cfg.sasf.learners == "independent"
     count = env.num_auvs if independent else 1
+    if cfg.ddpg.buffer // count < cfg.ddpg.warmup:
+        raise ConfigError("ddpg.warmup", f"must be at most each independent learner's share of ddpg.buffer ({cfg.ddpg.buffer} // {count} AUVs = {cfg.ddpg.buffer // count}), got {cfg.ddpg.warmup}")
     teacher = cfg.teacher
     learners = [make_learner(shapes, cfg.net, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q) for _ in range(count)]
     trainers = [[i] for i in range(count)] if independent else [training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)]
@@ -81,22 +85,23 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         teacher's `shown` batch, plus the cloning term on whatever carries the teacher's labels.
         While pretraining (no replayed batch) the actor only clones: its critic has not learned
         anything yet. In RL the actor sits out the first ddpg.actor_delay steps and all but every
-        ddpg.actor_every-th update."""
+        ddpg.actor_every-th update. `updates` counts rounds: one once the last learner has made
+        its step, so every learner of a round follows the same schedule."""
+        nonlocal updates
         try:
-            return learners[j].step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
+            losses = learners[j].step(batch, shown, teacher.weight_at(step), train_actor=batch is None or cfg.ddpg.actor_learns(step, updates))
         except TrainingDiverged as err:
             raise diverged(err, step, updates, checkpoint) from None
-
-    def counted(j: int, batch, shown=None) -> dict[str, torch.Tensor]:
-        """update(j, ...), counting a round of updates once the last learner has made its own."""
-        nonlocal updates
-        losses = update(j, batch, shown)
-        updates += j == count - 1
+        if j == count - 1:
+            updates += 1
         return losses
 
     if resume:
         state = resumable_state(checkpoint, cfg)
-        for u, e, part in zip(learners, experiences, state["learners"] if independent else [state]):
+        parts = state.get("learners", []) if independent else [state]
+        if len(parts) != count:
+            raise CheckpointError(f"checkpoint {checkpoint}: holds {len(parts)} learners, the scenario has {count} AUVs (resume with the run's own scenario)")
+        for u, e, part in zip(learners, experiences, parts):
             u.load_state_dict(part)
             e.load_state_dict(part)
         best.load_state_dict(state)
@@ -117,17 +122,17 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain(env, teacher, demos, [lambda batch, shown, j=j: counted(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
+        pretrain(env, teacher, demos, [lambda batch, shown, j=j: update(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
                  cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma, cfg.seed, logger, measure=lambda: {"cloning_error": imitation()}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)
     labeller = Labeller(teacher.policy, env) if teacher.dagger else None
     td = restart_envs(env, cfg.seed + step, labeller)
 
-    # --- SASF training loop ----------------------------------------------------------------------
+    # --- training loop (SASF, or independent learners) ------------------------------------------
     windows = [NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma) for _ in range(count)]
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="ddpg", unit="step", disable=not progress)
-    window = MetricsWindow(logger, cfg.sasf.learner)
+    window = MetricsWindow(logger, cfg.sasf.learner)  # its reward terms: AUV sasf.learner's (independent learners too)
     while step < cfg.run.total_steps:
         sigma = noise_at(step, cfg.ddpg)
         action = actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, acting)
@@ -146,7 +151,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         if len(experiences[0].replay) >= cfg.ddpg.warmup:
             for _ in range(cfg.ddpg.updates_per_step):
                 for j, e in enumerate(experiences):
-                    losses = counted(j, e.replay.sample(), e.shown(teacher.batch))
+                    losses = update(j, e.replay.sample(), e.shown(teacher.batch))
                     window.add("loss_actor", losses["loss_actor"])
                     window.add("loss_value", losses["loss_value"])
             if teacher.weight_end is not None:

@@ -5,6 +5,7 @@ from dataclasses import fields
 
 import numpy as np
 
+from acsla.lanes import ROUTE_PLANNER_FIELDS
 from acsla.policies.base import Policy
 from acsla.policies.coverage import CoverageControl
 from acsla.policies.greedy import GreedyInformation
@@ -21,7 +22,7 @@ POLICIES = (*PLANNERS, "waypoints")  # waypoints: the scenario's mission routes,
 # not depend on them (acsla.evaluate resumes such a folder after they change).
 OWN_FIELDS = {
     "random": ("random_turn_probability",),
-    "lawnmower": ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lawnmower_switch"),
+    "lawnmower": (*ROUTE_PLANNER_FIELDS, "lawnmower_switch"),  # the lane plan's fields (also observation.route's) and its switching
     "coverage": ("coverage_arrive",),
     "greedy": ("greedy_horizon", "greedy_candidates", "greedy_min_gain"),
     "lookahead": tuple(f.name for f in fields(Planners) if f.name.startswith("lookahead_")),
