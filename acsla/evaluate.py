@@ -17,6 +17,7 @@ import multiprocessing
 import os
 import re
 import signal
+import sys
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,8 +63,15 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 def local_pool(workers: int) -> ProcessPoolExecutor:
     """Worker processes for episodes, forked whatever the default start method: importing torchrl
     switches it to spawn, whose workers import everything again (the demo evaluates right after
-    training)."""
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init)
+    training). A process connected to Ray (`acsla bench ray`, a sweep beside a cluster) spawns
+    them instead: after a fork of its gRPC threads, fork support or not, its next call to Ray's GCS
+    could hang for ever (seen in the test suite, in ray.cluster_resources())."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn" if _ray_connected() else "fork"), initializer=_worker_init)
+
+
+def _ray_connected() -> bool:
+    ray = sys.modules.get("ray")  # never imported here: a process without it has no connection
+    return ray is not None and getattr(ray, "is_initialized", lambda: False)()
 
 
 def _worker_init() -> None:

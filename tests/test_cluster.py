@@ -149,6 +149,20 @@ def test_a_killed_driver_on_a_cluster_loses_no_finished_episode(ray_session, ref
     assert len(again) == 12 - done and len(rows) == 12 and len({(r["policy"], r["targets"], r["seed"]) for r in rows}) == 12
 
 
+
+def test_a_process_connected_to_ray_spawns_its_local_pool(ray_session, monkeypatch):
+    """A fork of a process that holds Ray's gRPC threads once left its next GCS call hanging for
+    ever (ray.cluster_resources(), after a local evaluation beside the session's Ray): such a
+    process spawns its local workers; one without Ray forks them (they start faster)."""
+    from acsla.evaluate import local_pool
+
+    with local_pool(1) as pool:
+        assert pool._mp_context.get_start_method() == "spawn"  # noqa: SLF001
+        assert pool.submit(os.getpid).result(timeout=120) != os.getpid()
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with local_pool(1) as pool:
+        assert pool._mp_context.get_start_method() == "fork"  # noqa: SLF001
+
 # --- bad input: one line on stderr, exit 2, nothing written -----------------------------------
 def _refused(capsys, out: Path, *words: str) -> None:
     err = capsys.readouterr().err.strip()
