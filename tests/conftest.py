@@ -1,4 +1,5 @@
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -24,15 +25,16 @@ def preset(request) -> str:
     return request.param
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def ray_session():
-    """A local Ray instance of 2 CPUs for the session (tests/test_cluster.py, tests/test_sweep.py;
-    the CLI uses it instead of starting its own). Without ray installed its tests are skipped."""
+    """A local Ray instance of 2 CPUs shared by the worker's Ray tests (tests/test_cluster.py,
+    tests/test_sweep.py; the CLI uses it instead of starting its own), started by the first of
+    them and shut down after the last (pytest_runtest_teardown). Without ray installed its tests
+    are skipped."""
     ray = pytest.importorskip("ray")
     if not ray.is_initialized():
         ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
-    yield ray
-    ray.shutdown()
+    return ray
 
 
 RAY_MODULES = {"test_cluster.py", "test_sweep.py", "test_ray_collect.py"}
@@ -43,8 +45,23 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     runs on one worker: they share that worker's one local Ray instance (ray_session) and the
     clusters their subprocesses start, instead of two instances racing for ports and CPUs."""
     for item in items:
-        if item.path.name in RAY_MODULES or "ray_session" in getattr(item, "fixturenames", ()):
+        if _uses_ray(item):
             item.add_marker(pytest.mark.xdist_group("ray"))
+
+
+def _uses_ray(item: pytest.Item | None) -> bool:
+    return item is not None and (item.path.name in RAY_MODULES or "ray_session" in getattr(item, "fixturenames", ()))
+
+
+@pytest.hookimpl(trylast=True)  # after the test's own fixtures (a monkeypatched sys.modules) are undone
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> None:
+    """Ray goes down after the worker's last Ray test: a process connected to Ray must not fork
+    (acsla.evaluate.local_pool spawns instead, slower), and the tests after the group fork freely
+    (local pools, tests/test_folder_lock.py)."""
+    if _uses_ray(item) and not _uses_ray(nextitem):
+        ray = sys.modules.get("ray")
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
 
 
 @pytest.fixture

@@ -1,5 +1,5 @@
 """train/generalisation.py's summary table: per row each policy's mean, the first policy paired
-against greedy, and the fastest policy as a multiple of greedy."""
+against greedy, and the fastest policy that keeps 99.5% accuracy as a multiple of greedy."""
 import csv
 import runpy
 
@@ -10,7 +10,7 @@ SCRIPT = runpy.run_path(str(paths.TRAIN / "generalisation.py"))
 
 
 def test_summary_names_the_fastest_policy_of_each_row_against_greedy(tmp_path):
-    times = {"lawnmower": {3: [110, 130], 4: [80, 100]}, "greedy": {3: [100, 100], 4: [120, 80]}}  # 3 AUVs: greedy fastest; 4: lawnmower
+    times = {"lawnmower": {3: [110, 130], 4: [80, 100], 8: [50, 50]}, "greedy": {3: [100, 100], 4: [120, 80], 8: [60, 60]}}  # 3 AUVs: greedy fastest; 4: lawnmower; 8: lawnmower, but it misses targets
     folder = tmp_path / "paper_25m"
     folder.mkdir()
     with (folder / "episodes.csv").open("w", newline="") as f:
@@ -19,10 +19,11 @@ def test_summary_names_the_fastest_policy_of_each_row_against_greedy(tmp_path):
         for policy, by_team in times.items():
             for n, values in by_team.items():
                 for seed, t in enumerate(values):
-                    writer.writerow({"policy": policy, "targets": 3, "num_auvs": n, "seed": seed, **{m: 0 for m in METRICS}, "search_time": t, "accuracy": 1.0})
+                    writer.writerow({"policy": policy, "targets": 3, "num_auvs": n, "seed": seed, **{m: 0 for m in METRICS}, "search_time": t, "accuracy": 0.99 if (policy, n) == ("lawnmower", 8) else 1.0})
     lines = SCRIPT["summary"](tmp_path, ["lawnmower", "greedy"]).splitlines()
-    assert lines[0].endswith("| lawnmower − greedy, paired | fastest, × greedy |")
+    assert lines[0].endswith("| lawnmower − greedy, paired | fastest at ≥ 99.5% accuracy, × greedy |")
     rows = {line.split(" | ")[2]: line for line in lines[2:] if line.startswith("| paper (trained) | 25 m")}
     assert rows["3"].endswith("| 120 ± 10 | 100 ± 0 | +20 ± 10 | greedy, 1.00x |"), rows["3"]
     assert rows["4"].endswith("| 90 ± 10 | 100 ± 20 | -10 ± 30 | lawnmower, 0.90x |"), rows["4"]
+    assert rows["8"].endswith("| 50 ± 0 (99.0%) | 60 ± 0 | -10 ± 0 | greedy, 1.00x |"), rows["8"]
     assert all(line.endswith("| – | – |") for line in lines[2:] if not line.startswith("| paper (trained) | 25 m"))

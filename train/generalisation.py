@@ -40,6 +40,7 @@ TERRAIN_SETTINGS = {"rocky": {"obstacles": "[]"}}
 POLICIES = ["docs/models/acsla_ddpg_teacher.pt", "docs/models/acsla_dqn_dagger.pt", "greedy", "lawnmower"]
 SETTINGS = {"fusion.mode": "exact_once", "episode.k_max": "2000", "team.start.centre": "[8, 8]", "team.start.within_communication": "false"}
 PRUNED = ("curves.npz", "entropy.png", "entropy_by_team_size.png", "final_map.png")
+ACCURATE = 0.995  # #8's accuracy bar: the "fastest" column counts only searchers that keep it
 
 
 def command(folder: str, scenario: str, region: int, teams: list[int], out: Path, episodes: int, workers: int, policies: list[str] = POLICIES, settings: dict[str, str] | None = None) -> list[str]:
@@ -55,29 +56,32 @@ def command(folder: str, scenario: str, region: int, teams: list[int], out: Path
 def summary(out: Path, policies: list[str] = POLICIES) -> str:
     """One row per (cell, team size): mean search time ± s.e. per policy (accuracy and k_max hits
     where they are not 100% and 0), the first policy's time minus greedy's, paired on seeds, and
-    the fastest policy of the row with its mean as a multiple of greedy's (what the best searcher
-    at hand reaches there)."""
+    the fastest policy of the row that keeps ACCURATE accuracy, with its mean as a multiple of
+    greedy's (what the best searcher at hand reaches there: a fast one that misses targets does
+    not count, #8's bar)."""
     from acsla.evaluate import mean_se, policy_labels, read_rows
 
     labels = policy_labels(policies)
-    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired | fastest, × greedy |", "|" + "---|" * (6 + len(policies))]
+    lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired | fastest at ≥ {100 * ACCURATE:.1f}% accuracy, × greedy |", "|" + "---|" * (6 + len(policies))]
     for folder, scenario, region, teams in CELLS:
         rows = read_rows(out / folder / "episodes.csv")
         for n in teams:
             times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in policies}
-            cells, means = [], {}
+            cells, means, accurate = [], {}, {}
             for p, label in zip(policies, labels):
                 ours = [r for r in rows if r["num_auvs"] == n and r["policy"] == p]
                 mean, se = mean_se([r["search_time"] for r in ours])
+                accuracy, hits = mean_se([r["accuracy"] for r in ours])[0], sum(r["hit_k_max"] for r in ours)
                 if ours:
                     means[label] = mean
-                accuracy, hits = mean_se([r["accuracy"] for r in ours])[0], sum(r["hit_k_max"] for r in ours)
+                    if accuracy >= ACCURATE:
+                        accurate[label] = mean
                 notes = ([f"{100 * accuracy:.1f}%"] if accuracy < 1 else []) + ([f"{hits:.0f} at k_max"] if hits else [])
                 cells.append(f"{mean:.0f} ± {se:.0f}" + (f" ({', '.join(notes)})" if notes else "") if ours else "–")
             first, greedy = times[policies[0]], times["greedy"]
             diff, diff_se = mean_se([first[k] - greedy[k] for k in first.keys() & greedy.keys()])
             shown = "/".join(str(c) for c in sorted({len(t) for t in times.values()}))
-            fastest = min(means, key=means.get) if means else None
+            fastest = min(accurate, key=accurate.get) if accurate else None
             best = f" {fastest}, {means[fastest] / means['greedy']:.2f}x |" if fastest and "greedy" in means else " – |"
             lines.append(f"| {TERRAIN[scenario]} | {region} m | {n} | {shown} | " + " | ".join(cells) + (f" | {diff:+.0f} ± {diff_se:.0f} |" if diff == diff else " | – |") + best)
     return "\n".join(lines)
