@@ -59,6 +59,9 @@ def test_ablation_table_pairs_every_row_with_the_full_reward_on_the_same_episode
         assert sorted({Path(r["policy"]).name for r in flown}) == ["step_4.pt", "step_8.pt"] and len(flown) == 6
         row = next(line.split(" | ") for line in lines if line.startswith(f"| {label} |"))
         assert float(row[2]) == pytest.approx(np.mean([float(r["search_time"]) for r in flown]), abs=0.05)
+    # --variants full: the full reward's cell alone (finished already), tabulated beside the baselines
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(out), "--baselines", "random", "greedy", "--workers", "1", "--variants", "full"]) == 0
+    assert [line.split(" | ")[0] for line in (out / "ablation.md").read_text().splitlines()[4:]] == ["| all terms", "| random (no training)", "| greedy (no training)"]
 
 
 def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, capsys):
@@ -76,4 +79,8 @@ def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, ca
     assert capsys.readouterr().err.strip().startswith("acsla: error: --baselines: unknown planner 'gredy' (known: ")
     assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--last", "0"]) == 2
     assert capsys.readouterr().err.strip() == "acsla: error: --last: must be >= 1, got 0"
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--variants", "full", "uncertanity"]) == 2
+    assert capsys.readouterr().err.strip() == "acsla: error: --variants: no variant 'uncertanity' in the grid (its variants: full, uncertainty)"
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--variants", "uncertainty"]) == 2
+    assert capsys.readouterr().err.strip() == "acsla: error: --variants: must include the grid's first variant, 'full' (the full reward): every row is paired with it"
     assert not (tmp_path / "out").exists()

@@ -14,7 +14,8 @@ finished ones), the `--baselines` (untrained searchers) on the same episodes of 
 scenario to <out>/baselines; this script writes ablation.csv, ablation.md (the team-map entropy
 after 50 steps, the search time, its paired difference with the full reward, the accuracy, the
 collisions and the share hitting k_max) and settings.json. `--steps` and `--seeds`, when given,
-replace the grid's (a DQN grid's epsilon is then annealed over the first half of the steps).
+replace the grid's (a DQN grid's epsilon is then annealed over the first half of the steps), and
+`--variants` keeps only the named reward variants (the full reward among them).
 `--last K` flies each run's last K kept policies (run.keep_policies) on the same episodes, into
 <out>/last/<cell>, and every figure is their mean: one checkpoint's search time can move by
 several standard errors to the next one's.
@@ -80,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="runs/ablation")
     parser.add_argument("--steps", type=int, default=None, help="env steps per run (default: the grid's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="training seeds (default: the grid's)")
+    parser.add_argument("--variants", nargs="+", default=None, help="train and tabulate only these of the grid's reward variants (its first, the full reward, among them: every row is paired with it); the cells keep their names, so a later run of all resumes them")
     parser.add_argument("--baselines", nargs="+", default=["random"], help="untrained searchers flown on the same episodes")
     parser.add_argument("--last", type=int, default=1, help="fly each run's last K kept policies (run.keep_policies) and average over them: one checkpoint's figures move by several standard errors from one to the next")
     parser.add_argument("--workers", type=int, default=2)
@@ -91,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
         check_arguments(args)
         data = read_yaml(path, what="--grid")
         check_grid(data)
+        if args.variants is not None:
+            data["axes"][AXIS] = chosen_variants(data["axes"][AXIS], args.variants)
         if args.seeds is not None:
             data["axes"][SEED_AXIS] = args.seeds
         if args.steps is not None:
@@ -132,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {label} | {m['entropy_50']:.1f} | {m['search_time']:.1f} | {gap:+.1f} ± {se:.1f} | {100 * m['accuracy']:.1f}% | {m['collisions']:.1f} | {100 * m['hit_k_max']:.0f}% |")
     text = "\n".join(lines) + "\n"
     (out / "ablation.md").write_text(text)
-    (out / "settings.json").write_text(json.dumps({"grid": str(path), "steps": steps, "seeds": seeds, "scenario": spec.scenario, "config": spec.train.config, "baselines": args.baselines, "last": args.last}, indent=1))
+    (out / "settings.json").write_text(json.dumps({"grid": str(path), "steps": steps, "seeds": seeds, "scenario": spec.scenario, "config": spec.train.config, "variants": variants, "baselines": args.baselines, "last": args.last}, indent=1))
     print(text)
     return 0
 
@@ -158,6 +162,19 @@ def check_grid(data: dict) -> None:
     axes = data.get("axes") if isinstance(data.get("axes"), dict) else {}
     if data.get("run") != "train" or set(axes) != {AXIS, SEED_AXIS} or not isinstance(axes[AXIS], dict) or not axes[AXIS] or next(iter(axes[AXIS].values())):
         raise ConfigError("--grid", f"an ablation grid has run: train and the axes {AXIS} (named variants, the full reward first, with no fields) and {SEED_AXIS}, nothing else")
+
+
+def chosen_variants(variants: dict, names: list[str]) -> dict:
+    """The grid's reward variants named in `names` (--variants), in the grid's order."""
+    from acsla.config import ConfigError
+
+    unknown = [name for name in names if name not in variants]
+    if unknown:
+        raise ConfigError("--variants", f"no variant {unknown[0]!r} in the grid (its variants: {', '.join(variants)})")
+    full = next(iter(variants))
+    if full not in names:
+        raise ConfigError("--variants", f"must include the grid's first variant, {full!r} (the full reward): every row is paired with it")
+    return {name: fields for name, fields in variants.items() if name in names}
 
 
 def flights(cell, out: Path, last: int, workers: int) -> tuple[Path, list[dict], list[int]]:
