@@ -37,12 +37,22 @@ def neighbours(positions: np.ndarray, radius: float, active: np.ndarray, link_lo
     """(N, N) bool, [i, j]: AUV i hears AUV j this step (SPEC §4: within R_c, i itself included).
     `distances`: pair_distances(positions) if the caller has them already."""
     d = pair_distances(positions) if distances is None else distances
-    heard = d <= radius
-    if not active.all():
-        heard &= active[:, None] & active[None, :]
-    if link_loss > 0:
-        heard &= rng.random(heard.shape) >= link_loss
-    heard.ravel()[:: len(heard) + 1] = True  # the diagonal
+    draws = rng.random(d.shape) if link_loss > 0 else None  # one draw per directed link (diagonal included), as ever
+    return _hearing(d, radius, active, draws, float(link_loss))
+
+
+@numba.njit(cache=True, nogil=True)
+def _hearing(distances, radius, active, draws, link_loss):  # pragma: no cover - compiled
+    """d <= radius between active AUVs, each link kept if its draw >= link_loss (draws None: no
+    loss); the diagonal True."""
+    n = distances.shape[0]
+    heard = np.empty((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(n):
+            keep = distances[i, j] <= radius and active[i] and active[j]
+            if draws is not None:
+                keep = keep and draws[i, j] >= link_loss
+            heard[i, j] = keep or i == j
     return heard
 
 
@@ -154,24 +164,14 @@ class TeamBelief:
             self.stamp = _newest_stamps(self.stamp, others)
 
     def _consensus(self, q: np.ndarray, heard: np.ndarray, links: Links) -> None:
-        L = self.L + heard_sum(heard, q, links.weights)  # formula 13, own increment included (i in N_i)
-        if links.others.shape[1]:
-            # formula 14 with Rule 3 (on the stamps after Rule 1): w_ij = 1/N off the diagonal
-            L = _mix(L, self.stamp, links.others, 1.0 / self.n)
-        self.L = _clamp(L, self.l_max)
+        # formula 13 (own increment included, i in N_i), then formula 14 with Rule 3 (on the stamps
+        # after Rule 1; w_ij = 1/N off the diagonal), then the clamp, in one compiled pass
+        self.L = _consensus_step(self.L, heard_sum(heard, q, links.weights), self.stamp, links.others, 1.0 / self.n, float(self.l_max))
 
     def _exact_once_dense(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
-        """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step."""
-        own, n = self._own, self.n
-        held = self.evidence.copy()
-        self.evidence.reshape(n * n, -1)[:: n + 1] += q  # the diagonal (i, i): each AUV's own sum
-        self.evidence_step.reshape(-1)[:: n + 1][observed.any(axis=1)] = step
-        offered = np.where(heard[:, :, None], self.evidence_step[None, :, :], NEVER - 1)  # [i, j, o]
-        source = offered.argmax(axis=1)  # [i, o]
-        self.evidence = self.evidence[source, own[None, :]]
-        self.evidence_step = self.evidence_step[source, own[None, :]]
-        fresh = np.subtract(self.evidence, held, out=held).sum(axis=1)
-        self.L = _clamp(self.L + fresh, self.l_max)
+        """_exact_once over every (holder, originator) pair at once: (N x N x cells) per step,
+        compiled (_exact_once_dense_step: the numpy form's operations, in its order)."""
+        self.L, self.evidence, self.evidence_step = _exact_once_dense_step(self.L, self.evidence, self.evidence_step, q, observed, heard, step, float(self.l_max))
 
     def _exact_once(self, q: np.ndarray, observed: np.ndarray, heard: np.ndarray, step: int) -> None:
         n, own = self.n, self._own
@@ -221,6 +221,66 @@ def _mix(L, stamp, others, weight):  # pragma: no cover - compiled
         for cell in range(c):
             out[i, cell] = L[i, cell] + total[cell]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _consensus_step(L_prev, increments, stamp, others, weight, l_max):  # pragma: no cover - compiled
+    """_clamp(_mix(L_prev + increments, ...)), or without _mix when no AUV heard another: the
+    same operations cell by cell (the clamp as np.maximum then np.minimum, NaN kept)."""
+    n, k = others.shape
+    c = L_prev.shape[1]
+    L = L_prev + increments
+    out = _mix(L, stamp, others, weight) if k else L
+    low = -l_max
+    for i in range(n):
+        for cell in range(c):
+            v = out[i, cell]
+            v = low if v < low else v
+            out[i, cell] = l_max if v > l_max else v
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _exact_once_dense_step(L, evidence, evidence_step, q, observed, heard, step, l_max):  # pragma: no cover - compiled
+    """The dense exact_once step as numpy took it: each AUV's own sum (the diagonal) takes its
+    increments and, if it sensed, the step; each holder i takes for originator o the sum of the
+    first heard j holding o's newest (argmax over j of evidence_step[j, o], NEVER - 1 where not
+    heard); the map adds Σ_o (new - held) (numpy's sum over axis 1: o after o, from o = 0) and is
+    clamped. Returns the new map, sums and steps (the `evidence_step` passed in takes the own
+    steps in place, as the numpy form's did)."""
+    n, c = q.shape
+    for i in range(n):
+        for cell in range(c):
+            if observed[i, cell]:
+                evidence_step[i, i] = step
+                break
+    new = np.empty_like(evidence)
+    new_step = np.empty_like(evidence_step)
+    for i in range(n):
+        for o in range(n):
+            best, source = NEVER - 1, 0
+            for j in range(n):
+                offered = evidence_step[j, o] if heard[i, j] else NEVER - 1
+                if offered > best or j == 0:
+                    best, source = offered, j
+            new_step[i, o] = evidence_step[source, o]
+            if source == o:
+                for cell in range(c):
+                    new[i, o, cell] = evidence[o, o, cell] + q[o, cell]
+            else:
+                for cell in range(c):
+                    new[i, o, cell] = evidence[source, o, cell]
+    out = np.empty_like(L)
+    low = -l_max
+    for i in range(n):
+        for cell in range(c):
+            fresh = new[i, 0, cell] - evidence[i, 0, cell]
+            for o in range(1, n):
+                fresh += new[i, o, cell] - evidence[i, o, cell]
+            v = L[i, cell] + fresh
+            v = low if v < low else v
+            out[i, cell] = l_max if v > l_max else v
+    return out, new, new_step
 
 
 @numba.njit(cache=True, nogil=True)

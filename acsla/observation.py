@@ -10,15 +10,101 @@ import numpy as np
 from acsla.fusion import heard_table
 
 
-def gaussian_bumps(centres: np.ndarray, grid_x: np.ndarray, grid_y: np.ndarray, sigma: float) -> np.ndarray:
-    """(M, H, W) maps with a unit Gaussian at each centre (grid coordinates in the same units)."""
-    dx = grid_x[None, None, :] - centres[:, 0, None, None]
-    dy = grid_y[None, :, None] - centres[:, 1, None, None]
-    dx *= dx  # x**2 is x * x
-    dy *= dy
-    exponent = dx + dy
-    exponent /= -(2 * sigma**2)  # the sign on the divisor: the same bits, one pass fewer
-    return np.exp(exponent, out=exponent)
+@numba.njit(cache=True, nogil=True)
+def _bump_exponents(centres, grid_x, grid_y, divisor, zero_below):  # pragma: no cover - compiled
+    """The exponents of a unit Gaussian at each centre on the (M, H, W) grid maps, ((x - cx)^2 +
+    (y - cy)^2) / divisor with divisor = -2 sigma^2 (the sign on the divisor: the same bits as
+    -(...) / 2 sigma^2), and their flat indices: only those at or above `zero_below` (below it
+    the bump rounds to 0 in float32). The caller takes numpy's exp of them."""
+    m, h, w = centres.shape[0], grid_y.size, grid_x.size
+    values = np.empty(m * h * w)
+    index = np.empty(m * h * w, dtype=np.int64)
+    dx = np.empty(w)
+    j = 0
+    for i in range(m):
+        cx, cy = centres[i, 0], centres[i, 1]
+        for col in range(w):
+            d = grid_x[col] - cx
+            dx[col] = d * d
+        for row in range(h):
+            d = grid_y[row] - cy
+            dy = d * d
+            for col in range(w):
+                e = (dx[col] + dy) / divisor
+                if not e < zero_below:  # (NaN kept)
+                    values[j] = e
+                    index[j] = (i * h + row) * w + col
+                    j += 1
+    return values[:j], index[:j]
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter(values, index, out):  # pragma: no cover - compiled
+    """out (zeroed here) takes `values` at the flat `index`, rounded to out's float32."""
+    flat = out.reshape(-1)
+    flat[:] = 0.0
+    for j in range(index.size):
+        flat[index[j]] = values[j]
+
+
+@numba.njit(cache=True, nogil=True)
+def _cooperation_exponents(xy, others, real, reach, offsets, divisor):  # pragma: no cover - compiled
+    """Each AUV's heard others as seen from it, `rel` (N, K, 2); which slots show on its
+    cooperation map (real, |dx| and |dy| within `reach`); and the exponents of the bumps of the
+    slots that show, (shown, 2R, 2R) in slot order (_bump_exponents' arithmetic)."""
+    n, k = others.shape
+    size = offsets.size
+    rel = np.empty((n, k, 2))
+    shows = np.zeros((n, k), dtype=np.bool_)
+    count = 0
+    for i in range(n):
+        for slot in range(k):
+            o = others[i, slot]
+            x, y = xy[o, 0] - xy[i, 0], xy[o, 1] - xy[i, 1]
+            rel[i, slot, 0], rel[i, slot, 1] = x, y
+            if real[i, slot] and abs(x) <= reach and abs(y) <= reach:
+                shows[i, slot] = True
+                count += 1
+    exponent = np.empty((count, size, size))
+    dx = np.empty(size)
+    j = 0
+    for i in range(n):
+        for slot in range(k):
+            if not shows[i, slot]:
+                continue
+            cx, cy = rel[i, slot, 0], rel[i, slot, 1]
+            for col in range(size):
+                d = offsets[col] - cx
+                dx[col] = d * d
+            for row in range(size):
+                d = offsets[row] - cy
+                dy = d * d
+                for col in range(size):
+                    exponent[j, row, col] = (dx[col] + dy) / divisor
+            j += 1
+    return rel, shows, exponent
+
+
+@numba.njit(cache=True, nogil=True)
+def _slot_sums(bumps, shows, out):  # pragma: no cover - compiled
+    """out[i] = the sum of the bumps of i's slots that show, in ascending slot, from 0.0: the bits
+    of numpy's sum over all K slots with zeros where a slot does not show (+0.0 adds nothing to a
+    bump, which is never -0.0)."""
+    n, k = shows.shape
+    size = out.shape[1] * out.shape[2]
+    flat = bumps.reshape(-1, size)
+    total = np.empty(size)
+    j = 0
+    for i in range(n):
+        total[:] = 0.0
+        for slot in range(k):
+            if shows[i, slot]:
+                for cell in range(size):
+                    total[cell] += flat[j, cell]
+                j += 1
+        row = out.shape[2]
+        for cell in range(size):
+            out[i, cell // row, cell % row] = total[cell]
 
 
 EGO_CHANNELS = ("uncertainty", "undecided", "inside", "teammates")
@@ -32,10 +118,6 @@ class RouteView:
     length: float  # m of route shown
     width: float  # m, the line's Gaussian sigma
     fade: float  # the value falls from 1 to 1 - fade along `length`
-
-# A bump placed this far (in sigmas) from every grid point is exp(-(50^2)/2) = 0.0 exactly: slots
-# that must not show (padding, out of range) go there instead of being masked after the exp.
-FAR_SIGMAS = 50.0
 
 
 def float32_zero_below(terms: int) -> float:
@@ -66,7 +148,8 @@ def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, seque
     `samples` otherwise (np.mean's tree order is left to numpy); and from the count undecided +
     (k + 1) inside, the undecided and inside channels (out[:, 1], out[:, 2]) by table. A sample (a, b) of view cell (row, col) sits at x + ahead cos - left sin,
     y + ahead sin + left cos, each a sum of a per-row and a per-column term (ahead =
-    offsets[a, row], left = offsets[b, col]), formed in that order."""
+    offsets[a, row], left = offsets[b, col]), formed in that order. Also fills axes[:, 1], the
+    left unit vectors (-sin, cos), from axes[:, 0]."""
     n = xy.shape[0]
     m, s = offsets.shape
     k = m * m
@@ -74,7 +157,8 @@ def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, seque
     for i in range(n):
         x0, y0 = xy[i, 0], xy[i, 1]
         c, sn = axes[i, 0, 0], axes[i, 0, 1]
-        ms, mc = axes[i, 1, 0], axes[i, 1, 1]  # -sin, cos
+        ms, mc = -sn, c
+        axes[i, 1, 0], axes[i, 1, 1] = ms, mc
         for row in range(s):
             for col in range(s):
                 total = 0.0
@@ -88,10 +172,9 @@ def _ego_samples(P, xy, axes, offsets, cell_size, nx, ny, p_minus, p_plus, seque
                         px, py = px_row + left * ms, py_row + left * mc
                         if scale:
                             px, py = px / cell_size[0], py / cell_size[1]
-                        ix, iy = np.floor(px), np.floor(py)
                         value = 0.0
-                        if ix >= 0 and ix < nx and iy >= 0 and iy < ny:
-                            p = P[i, int(iy) * nx + int(ix)]
+                        if px >= 0.0 and px < nx and py >= 0.0 and py < ny:  # 0 <= floor(p) < n, NaN out
+                            p = P[i, int(py) * nx + int(px)]  # truncation is floor there
                             value = 4.0 * p * (1.0 - p)
                             count += k + 1 + (1 if (p >= p_minus and p <= p_plus) else 0)
                         if j == 0:
@@ -136,9 +219,10 @@ class ObservationBuilder:
         self.ego_centres = centres
         self.p_minus, self.p_plus = thresholds
         self._cooperation_reach = self.half * float(min(cell_size))  # |dx|, |dy| of a neighbour on the map
-        self._far_cooperation = np.abs(offsets).max() + FAR_SIGMAS * self.neighbour_sigma
-        self._far_ego = math.sqrt(2.0) * (np.abs(centres).max() + FAR_SIGMAS * self.neighbour_sigma)  # far in every frame
         self._ego_tables: dict[int, _EgoTables] = {}
+        self._position_divisor = -(2 * self.position_sigma**2)  # gaussian bumps' exponent divisors
+        self._neighbour_divisor = -(2 * self.neighbour_sigma**2)
+        self._zero_below_one = float32_zero_below(1)  # a single bump under this exponent is 0 in float32
         self.route = route
         self.channels = EGO_CHANNELS + ((ROUTE_CHANNEL,) if route is not None else ())
 
@@ -157,50 +241,36 @@ class ObservationBuilder:
         ahead as (N, M, 2) polyline vertices and (N, M) bool (False: past its end; a row with
         fewer than two shows nothing), required when the builder draws the route."""
         n = len(positions)
-        xy = positions[:, :2]
-        position = gaussian_bumps(xy, self.centres_x, self.centres_y, self.position_sigma)
-        # Bumps only for the heard AUVs (a padded table, (N, K)); a slot that does not show sits
-        # far away, where its bump is exactly 0.
+        xy = np.ascontiguousarray(positions[:, :2], dtype=float)
+        position = np.empty((n, self.ny, self.nx), dtype=np.float32)
+        exponent, index = _bump_exponents(xy, self.centres_x, self.centres_y, self._position_divisor, self._zero_below_one)
+        _scatter(np.exp(exponent, out=exponent), index, position)  # numpy's exp, rounded to float32 as astype rounds
+        # Bumps only for the heard AUVs (a padded table, (N, K)) that show on the map.
         others, real = heard_table(heard & ~np.eye(n, dtype=bool), np.arange(n)[:, None]) if table is None else table
-        rel = xy[others] - xy[:, None, :]  # [i, k] = position of the k-th heard AUV seen from i
-        inside = np.abs(rel) <= self._cooperation_reach
-        shows = real & inside[..., 0] & inside[..., 1]
-        cooperation = self._cooperation(rel, shows)
-        ego = self.egocentric(P, xy, headings, rel, real)
+        rel, shows, bumps = _cooperation_exponents(xy, others, real, self._cooperation_reach, self.offsets, self._neighbour_divisor)  # rel [i, k]: the k-th heard AUV seen from i
+        np.exp(bumps, out=bumps)
+        cooperation = np.empty((n, *self.cooperation_shape), dtype=np.float32)
+        _slot_sums(bumps, shows, cooperation)  # in ascending k, as the dense sum over all pairs
+        ego = self.egocentric(P, xy, headings, rel, real, len(self.channels))
         if self.route is not None:
             if route is None:
                 raise ValueError("this observation draws the survey route (observation.route): build() needs `route`")
-            ego = np.concatenate([ego, self.route_view(*route, xy, self._ego_tables[n].axes)[:, None]], axis=1)
+            ego[:, len(EGO_CHANNELS)] = self.route_view(*route, xy, self._ego_tables[n].axes)
         heading = self._ego_tables[n].axes[:, 0, ::-1].astype(np.float32)  # sin, cos of the headings
         return {
             "belief": P.reshape(n, self.ny, self.nx).astype(np.float32),
-            "position": position.astype(np.float32),
-            "cooperation": cooperation.astype(np.float32),
+            "position": position,
+            "cooperation": cooperation,
             "heading": heading,
             "ego": ego,
         }
 
-    def _cooperation(self, rel: np.ndarray, shows: np.ndarray) -> np.ndarray:
-        """(N, 2R, 2R) float64: the sum over each AUV's K slots of a bump at `rel` [i, k] where it
-        `shows`, in ascending k. A slot that does not show is a bump placed FAR_SIGMAS away, exactly
-        0.0 everywhere: it is written as zeros instead of computed (the exp of a few thousand
-        exponents that are known to give 0), and the sum takes the same terms."""
-        n, k = shows.shape
-        size = 2 * self.half
-        if shows.all():
-            bumps = gaussian_bumps(rel.reshape(-1, 2), self.offsets, self.offsets, self.neighbour_sigma)
-        else:
-            bumps = np.zeros((n * k, size, size))
-            flat = shows.ravel()
-            if flat.any():
-                bumps[flat] = gaussian_bumps(rel.reshape(-1, 2)[flat], self.offsets, self.offsets, self.neighbour_sigma)
-        return bumps.reshape(n, k, size, size).sum(axis=1)  # in ascending j, as the dense sum over all pairs
-
-    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray) -> np.ndarray:
-        """(N, 4, S, S) float32: per view cell, the mean uncertainty 4P(1-P) of the AUV's map (0
-        outside the region); 1 if any map cell there is undecided (P- <= P <= P+: the episode waits
-        for it, however faint its uncertainty); the share inside the region; bumps at heard
-        teammates (`rel` [i, k]: the k-th heard one seen from i, where `real`)."""
+    def egocentric(self, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, rel: np.ndarray, real: np.ndarray, channels: int = len(EGO_CHANNELS)) -> np.ndarray:
+        """(N, channels, S, S) float32, the first four filled: per view cell, the mean uncertainty
+        4P(1-P) of the AUV's map (0 outside the region); 1 if any map cell there is undecided
+        (P- <= P <= P+: the episode waits for it, however faint its uncertainty); the share inside
+        the region; bumps at heard teammates (`rel` [i, k]: the k-th heard one seen from i, where
+        `real`). Further channels are the caller's to fill."""
         n, s = len(xy), self.ego_cells
         t = self._ego_tables.get(n)
         if t is None:
@@ -208,14 +278,12 @@ class ObservationBuilder:
         axes = t.axes
         np.cos(headings, out=axes[:, 0, 0])  # numpy's trigonometry, whatever the kernel's libm
         np.sin(headings, out=axes[:, 0, 1])
-        np.negative(axes[:, 0, 1], out=axes[:, 1, 0])
-        axes[:, 1, 1] = axes[:, 0, 0]
-        out = np.empty((n, 4, s, s), dtype=np.float32)
+        out = np.empty((n, channels, s, s), dtype=np.float32)
         sequential = t.k < 8
         _ego_samples(np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(xy, dtype=float), axes, self.ego_offsets, self.cell_size, self.nx, self.ny, float(self.p_minus), float(self.p_plus), sequential, t.undecided, t.inside, out, t.samples)
         if not sequential:  # np.mean adds 8 or more in a tree: take the mean the same way
             out[:, 0] = t.samples.mean(-1).reshape(n, s, s)
-        out[:, 3] = self._teammates(rel, real, axes)
+        self._teammates(rel, real, axes, out)
         return out
 
     def route_view(self, vertices: np.ndarray, real: np.ndarray, xy: np.ndarray, axes: np.ndarray) -> np.ndarray:
@@ -241,34 +309,39 @@ class ObservationBuilder:
         value = np.exp(-d2 / (2 * r.width**2)) * (1 - r.fade * np.minimum(s / r.length, 1.0))
         return value.astype(np.float32)
 
-    def _teammates(self, rel: np.ndarray, real: np.ndarray, axes: np.ndarray) -> np.ndarray:
-        """(N, S, S) float64: the sum of the heard teammates' bumps on the view, in ascending j
+    def _teammates(self, rel: np.ndarray, real: np.ndarray, axes: np.ndarray, out: np.ndarray) -> None:
+        """Into out[:, 3]: the sum of the heard teammates' bumps on the view, in ascending k
         (`axes` [i]: AUV i's ahead and left unit vectors). Only view cells where some bump reaches
-        float32 are computed; elsewhere the sum rounds to 0 in float32 anyway."""
-        n, s = len(rel), self.ego_cells
+        float32 are computed (every slot's exp there, in one call); elsewhere the sum rounds to 0
+        in float32 anyway."""
         if rel.shape[1] == 0:
-            return np.zeros((n, s, s))
-        exponent, shown = _teammate_exponents(np.ascontiguousarray(rel, dtype=float), real, axes, self.ego_centres, float(self._far_ego), -(2 * self.neighbour_sigma**2), float32_zero_below(rel.shape[1]))
-        bumps = np.zeros_like(exponent)
-        np.exp(exponent, out=bumps, where=shown[:, None])  # numpy's exp, as every result so far
-        return bumps.sum(axis=1)
+            out[:, 3] = 0.0
+            return
+        exponent, shown = _teammate_exponents(rel, real, axes, self.ego_centres, self._neighbour_divisor, float32_zero_below(rel.shape[1]))
+        np.exp(exponent, out=exponent)  # numpy's exp, as every result so far
+        _teammate_sums(exponent, shown, real, out)
 
 
 @numba.njit(cache=True, nogil=True)
-def _teammate_exponents(rel, real, axes, centres, far, divisor, zero_below):  # pragma: no cover - compiled
-    """The exponents of the heard teammates' bumps on each view, (N, K, S, S), and (N, S, S)
-    where some bump can reach float32. A padding slot sits `far` away in any frame. The heard
-    AUV's place ahead of i is x cos + y sin, to its left -x sin + y cos; a view cell's exponent is
-    ((c_row - ahead)^2 + (c_col - left)^2) / divisor, the sign on the divisor (the same bits as
-    -(...) / 2σ²)."""
+def _teammate_exponents(rel, real, axes, centres, divisor, zero_below):  # pragma: no cover - compiled
+    """The exponents of the heard teammates' bumps on each view at the view cells where some bump
+    can reach float32 (`shown`, (N, S, S)), every real slot's there in turn: flat, by AUV, row,
+    column, then slot. A padding slot is skipped: the numpy form placed its bump 50 sigmas away,
+    exactly 0.0 on every view cell, which adds nothing to a sum. The heard AUV's place ahead of i
+    is x cos + y sin, to its left -x sin + y cos; a view cell's exponent is ((c_row - ahead)^2 +
+    (c_col - left)^2) / divisor, the sign on the divisor (the same bits as -(...) / 2σ²)."""
     n, k = rel.shape[0], rel.shape[1]
     s = centres.size
-    exponent = np.empty((n, k, s, s))
+    exponent = np.empty((n, s, s, k))
     shown = np.zeros((n, s, s), dtype=np.bool_)
     rows, cols = np.empty(s), np.empty(s)
+    count = 0
     for i in range(n):
+        slots = 0
         for slot in range(k):
-            x, y = (rel[i, slot, 0], rel[i, slot, 1]) if real[i, slot] else (far, far)
+            if not real[i, slot]:
+                continue
+            x, y = rel[i, slot, 0], rel[i, slot, 1]
             ahead = x * axes[i, 0, 0] + y * axes[i, 0, 1]
             left = x * axes[i, 1, 0] + y * axes[i, 1, 1]
             for r in range(s):
@@ -279,7 +352,47 @@ def _teammate_exponents(rel, real, axes, centres, far, divisor, zero_below):  # 
             for r in range(s):
                 for c in range(s):
                     e = (rows[r] + cols[c]) / divisor
-                    exponent[i, slot, r, c] = e
-                    if e >= zero_below:
+                    exponent[i, r, c, slots] = e
+                    if e >= zero_below and not shown[i, r, c]:
                         shown[i, r, c] = True
-    return exponent, shown
+            slots += 1
+        for r in range(s):
+            for c in range(s):
+                if shown[i, r, c]:
+                    count += slots
+    values = np.empty(count)
+    j = 0
+    for i in range(n):
+        slots = 0
+        for slot in range(k):
+            if real[i, slot]:
+                slots += 1
+        for r in range(s):
+            for c in range(s):
+                if shown[i, r, c]:
+                    for slot in range(slots):
+                        values[j] = exponent[i, r, c, slot]
+                        j += 1
+    return values, shown
+
+
+@numba.njit(cache=True, nogil=True)
+def _teammate_sums(bumps, shown, real, out):  # pragma: no cover - compiled
+    """out[i, 3] per view cell: its real slots' bumps summed in ascending slot where `shown` (the
+    bits of numpy's sum over the K slots: 0.0 + b0 is b0, and a padding slot's 0.0 adds
+    nothing), else 0."""
+    n, s = shown.shape[0], shown.shape[1]
+    j = 0
+    for i in range(n):
+        slots = 0
+        for slot in range(real.shape[1]):
+            if real[i, slot]:
+                slots += 1
+        for r in range(s):
+            for c in range(s):
+                total = 0.0
+                if shown[i, r, c]:
+                    for slot in range(slots):
+                        total += bumps[j]
+                        j += 1
+                out[i, 3, r, c] = total

@@ -4,6 +4,7 @@ Shapes: P and L are (N, C) per-AUV maps, positions (N, 2); every term returns (N
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from acsla.grid import pair_distances  # noqa: F401 (the terms below take its output)
@@ -79,3 +80,63 @@ def weigh(raw: dict[str, np.ndarray], cfg: Reward) -> dict[str, np.ndarray]:
     """The weighted terms; their sum is the reward."""
     w = weights(cfg)
     return {name: w[name] * raw[name] for name in TERMS}
+
+
+# --- the task's per-step terms, compiled: the functions above, cell by cell and pair by pair in
+# the same operations (counts are exact; each division as numpy's), without a dozen small numpy
+# calls a step ---------------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def step_terms(raw, declare, dispersion_row, uncertainty_row, collision_row, P_prev, P, p_plus, distances, comm_radius, avoid_radius, active, eta_prev, eta):  # pragma: no cover - compiled
+    """Fills raw[declare] (new_declarations), raw[dispersion_row] (dispersion),
+    raw[uncertainty_row] (uncertainty_reduction) and, when no pair is closer than avoid_radius,
+    raw[collision_row] with collision()'s -0.0; returns whether some pair is (then collision() is
+    the caller's)."""
+    n, c = P.shape
+    for i in range(n):
+        count = 0
+        for cell in range(c):
+            if P[i, cell] >= p_plus and P_prev[i, cell] < p_plus:
+                count += 1
+        raw[declare, i] = float(count)
+    working = 0
+    for j in range(n):
+        if active[j]:
+            working += 1
+    others = working - 1
+    near = False
+    for i in range(n):
+        close = 0
+        for j in range(n):
+            d = distances[i, j]
+            if d <= comm_radius and active[j]:
+                close += 1
+            if d < avoid_radius:
+                near = True
+        raw[dispersion_row, i] = 1.0 if others <= 0 else 1.0 - close / others
+    for i in range(n):
+        floor = eta_prev[i] if not eta_prev[i] < 1e-12 else 1e-12  # np.maximum(eta_prev, 1e-12)
+        raw[uncertainty_row, i] = (eta_prev[i] - eta[i]) / floor
+    if not near:
+        for i in range(n):
+            raw[collision_row, i] = -0.0
+    return near
+
+
+@numba.njit(cache=True, nogil=True)
+def weigh_rows(weights, raw, active):  # pragma: no cover - compiled
+    """A failed AUV's column of raw zeroed (it earns nothing); the weighted terms (weights (terms,
+    1) times raw) and their sum per AUV, term by term in row order as numpy's sum over axis 0."""
+    terms, n = raw.shape
+    weighed = np.empty((terms, n))
+    reward = np.empty(n)
+    for i in range(n):
+        if not active[i]:
+            for t in range(terms):
+                raw[t, i] = 0.0
+        for t in range(terms):
+            weighed[t, i] = weights[t, 0] * raw[t, i]
+        total = weighed[0, i]
+        for t in range(1, terms):
+            total += weighed[t, i]
+        reward[i] = total
+    return weighed, reward

@@ -7,7 +7,6 @@ decided (terminal, discount 0) or at k_max (truncation, discount 1).
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -17,7 +16,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from acsla import reward as R
-from acsla.belief import CellwiseCache, log_odds, probability, scan_increments
+from acsla.belief import LogOddsCells, log_odds, scan_increments
 from acsla.fusion import TeamBelief, neighbours
 from acsla.grid import cells_clear_of
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
@@ -78,8 +77,8 @@ class CooperativeSearch(base.Task):
             self._dropouts.setdefault(d.step, []).append(d.auv)
         # P and η's terms of the fused maps (and of the own-scan maps, if credited), per cell,
         # recomputed where a map changed: one call per step shared by reward, metrics, observation
-        cells = functools.partial(R.uncertainty_cells, beta_eta=scenario.reward.beta_eta)
-        self._fused_cells, self._own_cells = CellwiseCache(probability, cells), CellwiseCache(cells)
+        beta_eta = scenario.reward.beta_eta  # R.uncertainty_cells' β_η
+        self._fused_cells, self._own_cells = LogOddsCells(True, beta_eta), LogOddsCells(False, beta_eta)
         weights = R.weights(scenario.reward)
         self._weights = np.array([[weights[name]] for name in R.TERMS])  # (terms, 1), R.TERMS order
         self._reset_state()
@@ -161,20 +160,16 @@ class CooperativeSearch(base.Task):
         credited = eta if sc.reward.credit == "team" else R.mean_over_cells(self._own_cells(own)[0])
         raw = np.zeros((len(R.TERMS), n))  # one row per term, R.TERMS order
         row = _TERM_ROW
-        raw[row["declare"]] = R.new_declarations(P_prev, P, sc.belief.p_plus)
-        raw[row["dispersion"]] = R.dispersion(distances, sc.team.communication_radius, active)
-        raw[row["collision"]] = R.collision(distances, sc.team.avoidance_radius, sc.reward.collision_floor)
-        raw[row["uncertainty"]] = R.uncertainty_reduction(self.eta, credited)
+        # declare, dispersion, uncertainty and (when no pair is near) collision, in one pass
+        if R.step_terms(raw, row["declare"], row["dispersion"], row["uncertainty"], row["collision"], P_prev, P, sc.belief.p_plus, distances, sc.team.communication_radius, sc.team.avoidance_radius, active, self.eta, credited):
+            raw[row["collision"]] = R.collision(distances, sc.team.avoidance_radius, sc.reward.collision_floor)
         if self.done or self.truncated:
             raw[row["all_found"]], raw[row["missed"]] = R.end_of_search(P, self.world.target_cells, sc.belief.p_plus)
             raw[row["time"]] = R.time_bonus(self.step, sc.episode.k_max, sc.reward)
-        if not active.all():
-            raw[:, ~active] = 0.0  # a failed AUV earns nothing
-        weighed = self._weights * raw  # R.weigh, all terms at once
+        weighed, self._reward = R.weigh_rows(self._weights, raw, active)  # a failed AUV's terms zeroed, then R.weigh and the sum, term by term in R.TERMS order
         self.eta = eta
         self.raw_terms = dict(zip(R.TERMS, raw))
         self.reward_terms = dict(zip(R.TERMS, weighed))
-        self._reward = weighed.sum(axis=0)  # term by term, in R.TERMS order, as sum(reward_terms)
 
     def get_reward(self, physics) -> np.ndarray:
         return self._reward.copy()
