@@ -7,7 +7,6 @@ revised. Every function takes arrays with any leading batch shape (..., AUVs, ce
 """
 from __future__ import annotations
 
-from typing import Callable
 
 import numba
 import numpy as np
@@ -27,36 +26,12 @@ def probability(L: np.ndarray) -> np.ndarray:
     return np.where(L >= 0, e, 1.0) / (1 + e)  # e / (1 + e) or 1 / (1 + e), one division
 
 
-class CellwiseCache:
-    """f(x) for elementwise functions f, recomputed only on the cells where x changed since the
-    last call: the same bits as f over the whole array (each cell's value depends on that cell
-    only), at the cost of the changed cells (a map changes on a tenth of its cells a step). The
-    values returned are read-only and shared with the cache."""
-
-    def __init__(self, *functions: Callable[[np.ndarray], np.ndarray]):
-        self.functions = functions
-        self._x: np.ndarray | None = None
-        self._values: tuple[np.ndarray, ...] = ()
-
-    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        last = self._x
-        if last is None or last.shape != x.shape:
-            values = tuple(f(x) for f in self.functions)
-        else:
-            changed = (x != last).ravel().nonzero()[0]
-            at = x.take(changed)
-            values = tuple(v.copy() for v in self._values)
-            for v, f in zip(values, self.functions):
-                v.put(changed, f(at))
-        for v in values:
-            v.flags.writeable = False
-        self._x, self._values = x.copy(), values
-        return values
-
-
 class _CompiledCells:
-    """CellwiseCache's contract for one fixed set of elementwise functions whose only
-    transcendentals are numpy's exp or log: a compiled kernel finds the changed cells and lays out
+    """Elementwise functions of a map recomputed only on the cells that changed since the last
+    call: the same bits as the functions over the whole array (each cell's value depends on that
+    cell only), at the cost of the changed cells (a map changes on a tenth of its cells a step);
+    the values returned are read-only and shared with the cache. For one fixed set of functions
+    whose only transcendentals are numpy's exp or log: a compiled kernel finds the changed cells and lays out
     their arguments, numpy takes the exp/log of them all in one call, and a second kernel finishes
     the formulas there (the same operations in the same order as the numpy form, so the same bits)
     into copies of the last values."""
@@ -82,8 +57,8 @@ class _CompiledCells:
 
 class LogOddsCells(_CompiledCells):
     """probability(L) (if `probability`) and, if `beta_eta` is given, exp(-β_η |L|) (η's terms,
-    reward.uncertainty_cells) of maps L: the values of CellwiseCache(probability,
-    partial(uncertainty_cells, beta_eta=β_η)), or of either alone, in that order."""
+    reward.uncertainty_cells) of maps L, in that order: the values of probability(L) and
+    uncertainty_cells(L, β_η) over the whole map."""
 
     def __init__(self, probability: bool = True, beta_eta: float | None = None):
         super().__init__()
@@ -100,7 +75,7 @@ class LogOddsCells(_CompiledCells):
 
 
 class EntropyCells(_CompiledCells):
-    """entropy(P) per cell: the values of CellwiseCache(entropy)."""
+    """entropy(P) per cell, recomputed where P changed."""
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray]:
         P, first = self._start(P)

@@ -2,16 +2,45 @@
 (signed zeros included) on random states: trained policies' observations and rewards depend on
 these bits."""
 import functools
+from typing import Callable
 
 import numpy as np
 import pytest
 
 from acsla import reward as R
-from acsla.belief import CellwiseCache, EntropyCells, LogOddsCells, entropy, increment, probability, scan_increments, undeclared
+from acsla.belief import EntropyCells, LogOddsCells, entropy, increment, probability, scan_increments, undeclared
 from acsla.fusion import NEVER, _clamp, _consensus_step, _exact_once_dense_step, _mix, heard_table, neighbours
 from acsla.grid import pair_distances
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
 from acsla.sonar import SonarScan
+
+
+class CellwiseCache:
+    """The numpy form the compiled cell caches replaced (acsla.belief.LogOddsCells, EntropyCells):
+    f(x) for elementwise functions f, recomputed only on the cells where x changed since the
+    last call: the same bits as f over the whole array (each cell's value depends on that cell
+    only), at the cost of the changed cells (a map changes on a tenth of its cells a step). The
+    values returned are read-only and shared with the cache."""
+
+    def __init__(self, *functions: Callable[[np.ndarray], np.ndarray]):
+        self.functions = functions
+        self._x: np.ndarray | None = None
+        self._values: tuple[np.ndarray, ...] = ()
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        last = self._x
+        if last is None or last.shape != x.shape:
+            values = tuple(f(x) for f in self.functions)
+        else:
+            changed = (x != last).ravel().nonzero()[0]
+            at = x.take(changed)
+            values = tuple(v.copy() for v in self._values)
+            for v, f in zip(values, self.functions):
+                v.put(changed, f(at))
+        for v in values:
+            v.flags.writeable = False
+        self._x, self._values = x.copy(), values
+        return values
 
 
 def same(a, b) -> bool:
