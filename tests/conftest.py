@@ -38,6 +38,26 @@ def ray_session():
 
 
 RAY_MODULES = {"test_cluster.py", "test_sweep.py", "test_ray_collect.py"}
+# Short runs that reach the compiled kernels (numba, cached in acsla/__pycache__): both fusion
+# modes, the route view, a team past exact_once's dense limit.
+WARM_UP = [{"fusion.mode": "consensus"}, {"fusion.mode": "exact_once", "observation.route": True},
+           {"team.num_auvs": 16, "fusion.mode": "exact_once", "team.start.centre": [8, 8], "team.start.within_communication": False}]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Fill numba's cache once, before pytest-xdist starts its workers: from an empty cache (a fresh
+    clone, CI) each new process (the two workers, Ray's, local pools, env workers) would otherwise
+    compile every kernel itself, ~20 s each on a loaded machine, many at once."""
+    if hasattr(config, "workerinput"):  # a worker: the controller has filled it
+        return
+    from acsla.task import make_env
+
+    for overrides in WARM_UP:
+        scenario = load_scenario("paper", overrides)
+        env = make_env(scenario, seed=0)
+        env.reset()
+        for _ in range(3):
+            env.step(np.zeros(scenario.team.num_auvs))
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
