@@ -19,23 +19,32 @@ def _bump_exponents(centres, grid_x, grid_y, divisor, zero_below):  # pragma: no
     m, h, w = centres.shape[0], grid_y.size, grid_x.size
     values = np.empty(m * h * w)
     index = np.empty(m * h * w, dtype=np.int64)
-    dx = np.empty(w)
+    dx, block = np.empty(w), np.empty((h, w))
     j = 0
     for i in range(m):
-        cx, cy = centres[i, 0], centres[i, 1]
-        for col in range(w):
-            d = grid_x[col] - cx
-            dx[col] = d * d
+        _grid_exponents(grid_x, grid_y, centres[i, 0], centres[i, 1], divisor, dx, block)
         for row in range(h):
-            d = grid_y[row] - cy
-            dy = d * d
             for col in range(w):
-                e = (dx[col] + dy) / divisor
+                e = block[row, col]
                 if not e < zero_below:  # (NaN kept)
                     values[j] = e
                     index[j] = (i * h + row) * w + col
                     j += 1
     return values[:j], index[:j]
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_exponents(grid_x, grid_y, cx, cy, divisor, dx, out):  # pragma: no cover - compiled
+    """out[row, col] = ((grid_x[col] - cx)^2 + (grid_y[row] - cy)^2) / divisor (`dx`: scratch of
+    grid_x's size), the arithmetic of numpy's broadcast form in its order."""
+    for col in range(grid_x.size):
+        d = grid_x[col] - cx
+        dx[col] = d * d
+    for row in range(grid_y.size):
+        d = grid_y[row] - cy
+        dy = d * d
+        for col in range(grid_x.size):
+            out[row, col] = (dx[col] + dy) / divisor
 
 
 @numba.njit(cache=True, nogil=True)
@@ -72,15 +81,7 @@ def _cooperation_exponents(xy, others, real, reach, offsets, divisor):  # pragma
         for slot in range(k):
             if not shows[i, slot]:
                 continue
-            cx, cy = rel[i, slot, 0], rel[i, slot, 1]
-            for col in range(size):
-                d = offsets[col] - cx
-                dx[col] = d * d
-            for row in range(size):
-                d = offsets[row] - cy
-                dy = d * d
-                for col in range(size):
-                    exponent[j, row, col] = (dx[col] + dy) / divisor
+            _grid_exponents(offsets, offsets, rel[i, slot, 0], rel[i, slot, 1], divisor, dx, exponent[j])
             j += 1
     return rel, shows, exponent
 
