@@ -16,11 +16,13 @@ a hull heading into an edge or a corner turns back before it reaches it.
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from acsla.scenario import Scenario
-from acsla.world import HEAVE_GROUP, WorldPhysics
+from acsla.world import HEAVE_GROUP, HoldLaw, WorldPhysics
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
@@ -30,10 +32,11 @@ def wrap(angle: np.ndarray) -> np.ndarray:
 
 def reflect_at_boundary(xy: np.ndarray, heading: np.ndarray, size: tuple[float, float], margin: float) -> tuple[np.ndarray, np.ndarray]:
     """Headings with the outward component mirrored for AUVs near an edge, and where that happened."""
-    cx, cy = np.cos(heading), np.sin(heading)
-    out_x = ((xy[:, 0] < margin) & (cx < 0)) | ((xy[:, 0] > size[0] - margin) & (cx > 0))
-    out_y = ((xy[:, 1] < margin) & (cy < 0)) | ((xy[:, 1] > size[1] - margin) & (cy > 0))
-    return np.arctan2(np.where(out_y, -cy, cy), np.where(out_x, -cx, cx)), out_x | out_y
+    xy = np.asarray(xy, dtype=float)
+    heading = np.broadcast_to(np.asarray(heading, dtype=float), xy.shape[:1])
+    goal, guarded = np.empty(heading.size), np.empty(heading.size, dtype=bool)
+    _reflect_rows(xy, heading, float(size[0]), float(size[1]), float(margin), goal, guarded)
+    return goal, guarded
 
 
 class Autopilot:
@@ -57,7 +60,6 @@ class Autopilot:
         self.nominal = physics.auv_headings()
         self.guard_turn = np.zeros(physics.num_auvs)  # -1/+1 while the boundary guard turns an AUV
         self.active = np.ones(physics.num_auvs, dtype=bool)  # a failed AUV holds still at depth
-        self._setpoint = np.empty((3, physics.num_auvs))  # a tick's speed, yaw rate, heave rate
 
     def reset(self) -> None:
         self.nominal = self.physics.auv_headings()
@@ -75,43 +77,53 @@ class Autopilot:
         the other edge too) until it reaches the mirrored heading, and keeps that way round for as
         long as the guard holds, so it cannot dither.
         """
-        dpsi = np.clip(np.asarray(heading_change, dtype=float), -self.max_turn, self.max_turn)
         base = self.physics.auv_headings()  # Δψ is relative to where the hull points now
-        xy = self.physics.auv_positions()[:, :2]
-        goal, guarded = reflect_at_boundary(xy, base + dpsi, self.size, self.margin)
-        inward = np.arctan2(self.size[1] / 2 - xy[:, 1], self.size[0] / 2 - xy[:, 0])
-        towards = np.where(np.sin(inward - base) >= 0, 1.0, -1.0)
-        side = np.where(self.guard_turn == 0, towards, self.guard_turn)  # keep the way round while guarded
-        self.guard_turn = np.where(guarded, side, 0.0)
-        arc = np.mod(side * (goal - base), 2 * np.pi)  # from base to the goal, going round `side`
-        applied = np.where(guarded, side * np.minimum(arc, self.max_turn), dpsi)
-        self.nominal = wrap(base + applied)
+        xy = self.physics.auv_positions()
+        self.nominal, applied = _command(np.broadcast_to(np.asarray(heading_change, dtype=float), base.shape), base, xy, float(self.size[0]), float(self.size[1]), float(self.margin), float(self.max_turn), self.guard_turn)
         self.tick = 0
         return applied
 
-    def update(self) -> None:
-        """One control tick: servo setpoints from the nominal heading, speed and depth.
+    def hold(self) -> HoldLaw:
+        """The control ticks' law for this decision step (acsla.firmware.hold_setpoints, ticked by
+        WorldPhysics.step): speed, depth and the nominal heading by time-to-go guidance, the
+        constant rate that closes the remaining error by the end of the decision step (at least
+        one control period ahead), within ±θ_max / T."""
+        return HoldLaw(self.nominal, self.active, self.ticks_per_step, self.control_period, self.max_rate, self.speed, self.depth, self.depth_gain, self.max_heave_rate)
 
-        Heading: time-to-go guidance, the constant rate that closes the remaining error by the end
-        of the decision step (at least one control period ahead), within ±θ_max / T.
-        """
-        p = self.physics
-        time_to_go = max(self.ticks_per_step - self.tick, 1) * self.control_period
-        self.tick += 1
-        _setpoints(self.nominal, p.auv_headings(), p.auv_depths(), self.active, time_to_go, self.max_rate, self.speed, self.depth, self.depth_gain, self.max_heave_rate, self._setpoint)
-        p.set_servo_rows(self._setpoint)
+
+# --- the guard's arithmetic, compiled (a dozen numpy calls on a few AUVs cost more than the maths);
+# operation for operation the numpy expressions it replaced (np.clip, np.where, np.mod, wrap) ----
+@numba.njit(cache=True, nogil=True)
+def _reflect(x, y, heading, sx, sy, margin):  # pragma: no cover - compiled
+    """reflect_at_boundary for one AUV: (the mirrored heading, whether it was mirrored)."""
+    cx, cy = math.cos(heading), math.sin(heading)
+    out_x = (x < margin and cx < 0) or (x > sx - margin and cx > 0)
+    out_y = (y < margin and cy < 0) or (y > sy - margin and cy > 0)
+    return math.atan2(-cy if out_y else cy, -cx if out_x else cx), out_x or out_y
 
 
 @numba.njit(cache=True, nogil=True)
-def _setpoints(nominal, heading, depth, active, time_to_go, max_rate, speed, depth_goal, depth_gain, max_heave_rate, out):  # pragma: no cover - compiled
-    """Autopilot.update's setpoints (speed, yaw rate, heave rate) into out's rows, operation for
-    operation the numpy expressions they replaced (wrap, np.minimum / np.maximum, np.where)."""
-    for i in range(nominal.size):
-        error = (nominal[i] - heading[i] + np.pi) % (2 * np.pi) - np.pi
-        yaw_rate = min(max(error / time_to_go, -max_rate), max_rate)
-        out[0, i] = speed if active[i] else 0.0
-        out[1, i] = yaw_rate if active[i] else 0.0
-        out[2, i] = min(max(depth_gain * (depth[i] - depth_goal), -max_heave_rate), max_heave_rate)
+def _reflect_rows(xy, heading, sx, sy, margin, goal, guarded):  # pragma: no cover - compiled
+    for i in range(heading.size):
+        goal[i], guarded[i] = _reflect(xy[i, 0], xy[i, 1], heading[i], sx, sy, margin)
+
+
+@numba.njit(cache=True, nogil=True)
+def _command(heading_change, base, xy, sx, sy, margin, max_turn, guard_turn):  # pragma: no cover - compiled
+    """Autopilot.command's headings: returns (nominal, applied); guard_turn updated in place."""
+    n = base.size
+    nominal, applied = np.empty(n), np.empty(n)
+    for i in range(n):
+        dpsi = min(max(heading_change[i], -max_turn), max_turn)
+        goal, guarded = _reflect(xy[i, 0], xy[i, 1], base[i] + dpsi, sx, sy, margin)
+        inward = math.atan2(sy / 2 - xy[i, 1], sx / 2 - xy[i, 0])
+        towards = 1.0 if math.sin(inward - base[i]) >= 0 else -1.0
+        side = towards if guard_turn[i] == 0 else guard_turn[i]  # keep the way round while guarded
+        guard_turn[i] = side if guarded else 0.0
+        arc = (side * (goal - base[i])) % (2 * np.pi)  # from base to the goal, going round `side`
+        applied[i] = side * min(arc, max_turn) if guarded else dpsi
+        nominal[i] = (base[i] + applied[i] + np.pi) % (2 * np.pi) - np.pi
+    return nominal, applied
 
 
 class LineOfSight:

@@ -10,16 +10,16 @@ servo is MuJoCo's clamped velocity servo or the split one that Euler can step (_
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import mujoco
-import numba
 import numpy as np
 from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl.control import PhysicsError
 
 from acsla import paths
+from acsla.firmware import CLAMPED_REFINE, _command_yaw, _heading_terms, fly, timestep_view
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
 
@@ -28,7 +28,6 @@ from acsla.seabed import SeabedMap
 SONAR_GEOM_GROUPS = np.array([1, 1, 0, 1, 0, 0], dtype=np.uint8)
 HFIELD_BASE = 1.0  # m of solid under the deepest point of the heightfield
 SERVO_GROUP, HEAVE_GROUP, THRUST_GROUP = 0, 1, 3
-CLAMPED_REFINE = 4  # MuJoCo steps per physics step while a split yaw servo is clamped (torque-limited)
 MJCF_CACHE_SIZE = 8  # scenarios whose world MJCF a process keeps
 _MJCF: dict[str, tuple[str, dict[str, bytes]]] = {}
 
@@ -37,9 +36,28 @@ class UnstablePhysics(PhysicsError):
     """The physics setting could not integrate this scenario (a dm_control PhysicsError, named)."""
 
 
+class HoldLaw(NamedTuple):
+    """What the firmware's control ticks need from the controller (acsla.firmware.hold_setpoints)."""
+
+    nominal: np.ndarray  # (N,) headings to reach by the decision step's end, rad
+    active: np.ndarray  # (N,) bool: a failed AUV gets zero speed and yaw rate
+    ticks_per_step: int
+    control_period: float  # s between ticks
+    max_rate: float  # θ_max / T, rad/s
+    speed: float
+    depth: float
+    depth_gain: float
+    max_heave_rate: float
+
+
 class Controller(Protocol):
-    def update(self) -> None:
-        """Set the actuator controls from the current state."""
+    """The vehicles' own firmware above the physics (the autopilot): its hold law, which
+    WorldPhysics.step ticks every `control_every` steps, and the ticks since its last command."""
+
+    tick: int
+
+    def hold(self) -> HoldLaw:
+        ...
 
 
 def evenly_spaced(flat: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -179,12 +197,18 @@ class WorldPhysics(dm_mujoco.Physics):
         self._yaw_target = np.zeros(self.num_auvs)
         self._unreleased_steps = 1
         self._servos_on = not (m.opt.disableactuator >> SERVO_GROUP) & 1
+        # what the compiled decision loop (acsla.firmware.fly) reads and writes
+        self._addresses = (m.ptr._address, self.data.ptr._address)
+        self._timestep_view = timestep_view(m.ptr)
+        self._setpoint = np.empty((3, self.num_auvs))
+        self._yaw_rate = evenly_spaced(self.data.ptr.qvel, self.yaw_dof)
+        self._yaw_fluid = evenly_spaced(self.data.ptr.qfrc_fluid, self.yaw_dof)
+        self._yaw_damping = evenly_spaced(m.ptr.dof_damping, self.yaw_dof)
+        self.yaw_gain = np.zeros(self.num_auvs)  # unused unless split (below)
+        self.yaw_inertia = np.zeros(self.num_auvs)
         if not self.yaw_split:
             return
         self.yaw_gain = m.actuator_gainprm[yaw, 0].copy()
-        self._yaw_damping = evenly_spaced(m.ptr.dof_damping, self.yaw_dof)
-        self._yaw_rate = evenly_spaced(self.data.ptr.qvel, self.yaw_dof)
-        self._yaw_fluid = evenly_spaced(self.data.ptr.qfrc_fluid, self.yaw_dof)
         self._yaw_damping[:] = self.yaw_gain
         data = mujoco.MjData(m.ptr)
         mujoco.mj_forward(m.ptr, data)
@@ -197,41 +221,24 @@ class WorldPhysics(dm_mujoco.Physics):
 
         The controller is the vehicles' own firmware (the autopilot): ticking it here means that
         any caller that steps the physics (a dm_control Environment with n_sub_steps, a video
-        loop, a test) runs the same closed loop. Between ticks the physics runs as one
-        mj_step(m, d, n) call with the GIL released (so batched worlds on threads overlap); the
-        ticks read the state from qpos/qvel, and one mj_step1 at the end brings positions,
-        contacts and cameras up to date, as dm_control's own step does.
+        loop, a test) runs the same closed loop. The ticks (the controller's hold law), the split
+        yaw servo's clamps and MuJoCo's steps all run in one compiled call, acsla.firmware.fly,
+        with the GIL released (so batched worlds on threads overlap); one mj_step1 at the end brings
+        positions, contacts and cameras up to date, as dm_control's own step does.
         """
         if self.controller is None:
             super().step(nstep)
             return
         m, d = self.model.ptr, self.data.ptr
         unstable = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-        while nstep > 0:
-            if self._phase == 0:
-                self.controller.update()
-            block = min(nstep, self.control_every - self._phase)
-            if self._any_clamped:
-                # Clamped, the yaw rate changes fast under explicit fluid torque: finer steps, after
-                # each of which a servo is released the moment it would reach its setpoint (the
-                # velocity servo, too, tests its clamp every step); the physics step in which the
-                # last one is released ends in fine steps, the rest of the block runs coarse.
-                m.opt.timestep = self._clamped_timestep
-                left = block * CLAMPED_REFINE
-                while left and self._any_clamped:
-                    run = min(left, self._unreleased_steps)  # no release test where none can release
-                    mujoco.mj_step(m, d, run)
-                    left -= run
-                    self._release_yaw()
-                if left % CLAMPED_REFINE:
-                    mujoco.mj_step(m, d, left % CLAMPED_REFINE)
-                m.opt.timestep = self._timestep
-                if left >= CLAMPED_REFINE:
-                    mujoco.mj_step(m, d, left // CLAMPED_REFINE)
-            else:
-                mujoco.mj_step(m, d, block)
-            self._phase = (self._phase + block) % self.control_every
-            nstep -= block
+        ctrl = self._servo_ctrl
+        self._phase, self.controller.tick, self._any_clamped, self._unreleased_steps = fly(
+            *self._addresses, self._timestep_view, nstep, self._phase, self.controller.tick, self._any_clamped, self._unreleased_steps,
+            self.control_every, self._timestep, self._clamped_timestep, *self.controller.hold(),
+            self._qpos, self.qpos_adr, self._z, self._setpoint, ctrl["surge"], ctrl["heave"], ctrl["yaw"],
+            self.yaw_split, self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia,
+            self._yaw_clamped, self._yaw_damping, self._servos_on,
+        )
         mujoco.mj_step1(m, d)
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > unstable or not np.isfinite(d.qvel).all():
             raise UnstablePhysics(
@@ -307,34 +314,11 @@ class WorldPhysics(dm_mujoco.Physics):
         else:
             ctrl["yaw"][:] = yaw_rate
 
-    def set_servo_rows(self, setpoint: np.ndarray) -> None:
-        """set_servo_setpoints(*setpoint) for a (3, N) float array of speed, yaw rate and heave rate
-        rows: with the split yaw servo one compiled call (the autopilot's control tick, ten a
-        decision step, whose numpy assignments and calls cost more than the arithmetic)."""
-        if not self.yaw_split:
-            self.set_servo_setpoints(setpoint[0], setpoint[1], setpoint[2])
-            return
-        ctrl = self._servo_ctrl
-        self._any_clamped = _servo_rows(setpoint, ctrl["surge"], ctrl["heave"], ctrl["yaw"], self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servos_on)
-        self._unreleased_steps = 1  # as command_yaw
-
     def command_yaw(self, rate: np.ndarray) -> None:
         """Split yaw servo: a new setpoint clamps the servo where the velocity servo would (its
         error times kv beyond ±F): damping off, the motor at ±F, until _release_yaw."""
         self._any_clamped = _command_yaw(np.asarray(rate, dtype=float), self._yaw_target, self._yaw_rate, self.yaw_gain, self.yaw_torque_limit, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
         self._unreleased_steps = 1  # the first refined step tests the release
-
-    def _release_yaw(self) -> None:
-        """Unclamp every servo whose hull would reach (or pass) its setpoint within the next
-        substep at the torque limit: from there the implicit gain holds it, as the velocity
-        servo's own gain takes over once its error falls inside ±F / kv.
-
-        Refined steps none of the clamped servos can finish in run as one call, with the release
-        tests skipped that could not have released anything (the same trajectory, fewer Python
-        calls). The fluid torque opposes the yaw rate and grows with it, so a clamped hull's
-        yaw acceleration only falls as it closes on its setpoint: `reach` bounds every coming
-        step's (with a margin for the sway and roll coupling)."""
-        self._unreleased_steps, self._any_clamped = _release_yaw_any(self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia, self._clamped_timestep, self._yaw_clamped, self._yaw_damping, self._servo_ctrl["yaw"], self._servos_on)
 
     def enable_actuator_group(self, group: int, enabled: bool) -> None:
         """Switch an actuator group on or off; the split yaw servo's damping goes with its group."""
@@ -378,75 +362,3 @@ def make_physics(scenario: Scenario) -> WorldPhysics:
     physics = WorldPhysics.from_xml_string(*world_mjcf(scenario))
     physics.setup(scenario, SeabedMap.from_scenario(scenario))
     return physics
-
-
-# --- the split yaw servo's and the heading's arithmetic, compiled (a control tick's numpy calls
-# on a few AUVs cost more than its physics); each the numpy expression it replaced, operation for
-# operation, so trajectories are the same bits ----------------------------------------------------
-@numba.njit(cache=True, nogil=True)
-def _heading_terms(qpos, adr, out):  # pragma: no cover - compiled
-    """atan2's arguments for each hull's yaw from its free joint's quaternion (w, x, y, z)."""
-    for i in range(adr.size):
-        a = adr[i]
-        w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
-        out[0, i] = 2 * (x * y + w * z)
-        out[1, i] = w * w + x * x - y * y - z * z
-
-
-@numba.njit(cache=True, nogil=True)
-def _apply_yaw(i, direction, target, gain, limit, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
-    """Servo i clamped: damping off and the motor at ±F; else the damping holds it at its target."""
-    damping[i] = (0.0 if clamped[i] else gain[i]) if servos_on else 0.0
-    ctrl[i] = direction * limit[i] / gain[i] if clamped[i] else target[i]
-
-
-@numba.njit(cache=True, nogil=True)
-def _command_yaw(rate, target, yaw_rate, gain, limit, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
-    """WorldPhysics.command_yaw; returns whether any servo is clamped (clamped.any())."""
-    any_clamped = False
-    for i in range(rate.size):
-        target[i] = rate[i]
-        error = target[i] - yaw_rate[i]
-        clamped[i] = gain[i] * abs(error) >= limit[i]
-        _apply_yaw(i, np.sign(error), target, gain, limit, clamped, damping, ctrl, servos_on)
-        any_clamped = any_clamped or clamped[i]
-    return any_clamped
-
-
-@numba.njit(cache=True, nogil=True)
-def _servo_rows(setpoint, surge, heave, yaw, target, yaw_rate, gain, limit, clamped, damping, servos_on):  # pragma: no cover - compiled
-    """WorldPhysics.set_servo_setpoints with the split yaw servo, from (3, N) rows: surge and heave
-    controls, then command_yaw; returns whether any servo is clamped."""
-    for i in range(setpoint.shape[1]):
-        surge[i] = setpoint[0, i]
-        heave[i] = setpoint[2, i]
-    return _command_yaw(setpoint[1], target, yaw_rate, gain, limit, clamped, damping, yaw, servos_on)
-
-
-@numba.njit(cache=True, nogil=True)
-def _release_yaw(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
-    """WorldPhysics._release_yaw; returns the refined steps that cannot release any servo."""
-    return _release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on)[0]
-
-
-@numba.njit(cache=True, nogil=True)
-def _release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, timestep, clamped, damping, ctrl, servos_on):  # pragma: no cover - compiled
-    """_release_yaw's steps, and whether any servo is still clamped (clamped.any())."""
-    n = target.size
-    soonest = np.inf
-    direction = np.empty(n)
-    for i in range(n):
-        error = target[i] - yaw_rate[i]
-        direction[i] = np.sign(error)
-        reach = timestep * max(limit[i] + direction[i] * fluid[i], 0.0) / inertia[i]
-        size = abs(error)
-        clamped[i] = clamped[i] and size > reach and direction[i] == np.sign(ctrl[i])
-        if clamped[i]:
-            soonest = min(soonest, np.ceil(0.95 * size / max(reach, 1e-12)) - 1)
-    any_clamped = False
-    for i in range(n):
-        _apply_yaw(i, direction[i], target, gain, limit, clamped, damping, ctrl, servos_on)
-        any_clamped = any_clamped or clamped[i]
-    if any_clamped:
-        return max(1, int(min(soonest, 1e6))), True
-    return CLAMPED_REFINE, False

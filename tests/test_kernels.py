@@ -2,15 +2,15 @@
 on random states: trajectories (and every table measured before them) depend on these bits."""
 import numpy as np
 
-from acsla import world as W
-from acsla.autopilot import _setpoints, wrap
+from acsla import firmware as W
+from acsla.autopilot import wrap
 
 
 def same(a, b) -> bool:
     return np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
-def test_setpoints_equal_the_numpy_form():
+def test_hold_setpoints_equal_the_numpy_form():
     rng = np.random.default_rng(0)
     for n in (1, 4, 7, 32):
         for _ in range(200):
@@ -18,7 +18,7 @@ def test_setpoints_equal_the_numpy_form():
             depth, active = rng.uniform(0, 12, n), rng.random(n) < 0.8
             ttg, max_rate, speed, goal, gain, heave_max = rng.uniform(0.05, 2), rng.uniform(0.1, 1), rng.uniform(0, 2), rng.uniform(2, 8), rng.uniform(0.1, 2), rng.uniform(0.1, 1)
             out = np.empty((3, n))
-            _setpoints(nominal, heading, depth, active, ttg, max_rate, speed, goal, gain, heave_max, out)
+            W.hold_setpoints(nominal, heading, depth, active, ttg, max_rate, speed, goal, gain, heave_max, out)
             yaw = np.minimum(np.maximum(wrap(nominal - heading) / ttg, -max_rate), max_rate)
             heave = np.minimum(np.maximum(gain * (depth - goal), -heave_max), heave_max)
             assert same(out[0], np.where(active, speed, 0.0)) and same(out[1], np.where(active, yaw, 0.0)) and same(out[2], heave)
@@ -35,7 +35,7 @@ def test_heading_terms_equal_the_numpy_form():
 
 
 def numpy_release(target, yaw_rate, fluid, gain, limit, inertia, dt, clamped, ctrl, servos_on):
-    """WorldPhysics._release_yaw and _apply_yaw as numpy expressions (the form before the kernel)."""
+    """_release_yaw_any and _apply_yaw as numpy expressions (the form before the kernel)."""
     error = target - yaw_rate
     direction = np.sign(error)
     reach = dt * np.maximum(limit + direction * fluid, 0.0) / inertia
@@ -69,7 +69,7 @@ def test_yaw_servo_kernels_equal_the_numpy_form():
             assert same(ctrl, np.where(want_clamped, np.sign(error) * limit / gain, rate))
             yaw_rate = yaw_rate + rng.normal(0, 0.05, n)  # a refined step later
             want = numpy_release(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped.copy(), ctrl.copy(), servos_on)
-            steps = W._release_yaw(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, damping, ctrl, servos_on)
+            steps = W._release_yaw_any(target, yaw_rate, fluid, gain, limit, inertia, 0.005, clamped, damping, ctrl, servos_on)[0]
             assert same(clamped, want[0]) and same(damping, want[1]) and same(ctrl, want[2]) and steps == want[3]
 
 
@@ -120,3 +120,35 @@ def test_the_clamp_flag_follows_the_servos_through_episodes():
     assert seen == {True, False}
     physics.enable_actuator_group(SERVO_GROUP, False)
     assert physics._any_clamped is False and not physics._yaw_clamped.any()
+
+
+def numpy_reflect(xy, heading, size, margin):
+    """reflect_at_boundary as the numpy expression it was before the kernel."""
+    cx, cy = np.cos(heading), np.sin(heading)
+    out_x = ((xy[:, 0] < margin) & (cx < 0)) | ((xy[:, 0] > size[0] - margin) & (cx > 0))
+    out_y = ((xy[:, 1] < margin) & (cy < 0)) | ((xy[:, 1] > size[1] - margin) & (cy > 0))
+    return np.arctan2(np.where(out_y, -cy, cy), np.where(out_x, -cx, cx)), out_x | out_y
+
+
+def test_the_boundary_guard_kernels_equal_the_numpy_form():
+    """reflect_at_boundary and Autopilot.command's headings (_command) against their numpy forms,
+    near and far from the edges and corners, with the guard's way round kept or not."""
+    from acsla import autopilot as A
+
+    rng = np.random.default_rng(5)
+    size, margin, max_turn = (25.0, 30.0), 3.0, np.radians(30)
+    for n in (1, 4, 16):
+        for _ in range(500):
+            xy = rng.uniform(-1, 31, (n, 3))
+            base, change, guard_turn = rng.uniform(-np.pi, np.pi, n), rng.uniform(-1, 1, n), rng.choice([-1.0, 0.0, 1.0], n)
+            got = A.reflect_at_boundary(xy[:, :2], base + change, size, margin)
+            want = numpy_reflect(xy[:, :2], base + change, size, margin)
+            assert same(got[0], want[0]) and same(got[1], want[1])
+            dpsi = np.clip(change, -max_turn, max_turn)
+            goal, guarded = numpy_reflect(xy[:, :2], base + dpsi, size, margin)
+            inward = np.arctan2(size[1] / 2 - xy[:, 1], size[0] / 2 - xy[:, 0])
+            side = np.where(guard_turn == 0, np.where(np.sin(inward - base) >= 0, 1.0, -1.0), guard_turn)
+            applied = np.where(guarded, side * np.minimum(np.mod(side * (goal - base), 2 * np.pi), max_turn), dpsi)
+            kept = guard_turn.copy()
+            nominal, got_applied = A._command(change, base, xy, size[0], size[1], margin, max_turn, kept)
+            assert same(nominal, wrap(base + applied)) and same(got_applied, applied) and same(kept, np.where(guarded, side, 0.0))
