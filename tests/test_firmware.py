@@ -1,6 +1,8 @@
 """The compiled decision loop (acsla.firmware.fly) against the Python loop it replaced: the same
 kernels called from Python between mujoco.mj_step calls must give the same bits, state for state,
 in both physics settings, with clamps, releases, failures and split (paused) decision steps."""
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -10,9 +12,14 @@ from acsla.scenario import load_scenario
 from acsla.simulation import World
 
 
+libm_atan2 = np.vectorize(math.atan2, otypes=[float])
+
+
 def python_step(physics, nstep: int) -> None:
     """WorldPhysics.step as it was before fly: the controller ticked from Python, MuJoCo's steps
-    through the bindings (the form every result before the compiled loop came from)."""
+    through the bindings (the form every result before the compiled loop came from). Its headings
+    take the C library's atan2, as fly's do: numpy's arctan2, which the loop used, is the same bits
+    on an AVX2 machine and differs in the last bit in a few percent of calls on an AVX-512 one."""
     m, d, pilot = physics.model.ptr, physics.data.ptr, physics.controller
     ctrl = physics._servo_ctrl
     while nstep > 0:
@@ -21,7 +28,9 @@ def python_step(physics, nstep: int) -> None:
             time_to_go = max(law.ticks_per_step - pilot.tick, 1) * law.control_period
             pilot.tick += 1
             setpoint = np.empty((3, physics.num_auvs))
-            F.hold_setpoints(law.nominal, physics.auv_headings(), physics.auv_depths(), law.active, time_to_go, law.max_rate, law.speed, law.depth, law.depth_gain, law.max_heave_rate, setpoint)
+            terms = np.empty((2, physics.num_auvs))
+            F._heading_terms(physics._qpos, physics.qpos_adr, terms)
+            F.hold_setpoints(law.nominal, libm_atan2(terms[0], terms[1]), physics.auv_depths(), law.active, time_to_go, law.max_rate, law.speed, law.depth, law.depth_gain, law.max_heave_rate, setpoint)
             physics.set_servo_setpoints(setpoint[0], setpoint[1], setpoint[2])
         block = min(nstep, physics.control_every - physics._phase)
         if physics._any_clamped:
@@ -59,7 +68,6 @@ def test_the_compiled_loop_flies_the_python_loops_bits(overrides):
     python.physics.step = lambda nstep=1: python_step(python.physics, nstep)  # on the instance
     rng = np.random.default_rng(0)
     turn = scenario.team.max_turn
-    clamps = 0
     for k in range(60):
         action = rng.choice([-turn, -turn / 2, 0.0, turn / 2, turn], scenario.team.num_auvs)
         if k == 25:
@@ -67,7 +75,6 @@ def test_the_compiled_loop_flies_the_python_loops_bits(overrides):
         pauses = 3 if k % 9 == 4 else 1  # a video's split decision step: the loop's state carries over
         for world in (compiled, python):
             world.advance(action, pauses=pauses, on_pause=lambda: None)
-        clamps += bool(compiled.physics._any_clamped) or compiled.physics._yaw_clamped.any()
         assert state(compiled) == state(python), f"decision step {k}"
     if scenario.physics.yaw_servo == "split":
         assert compiled.physics.model.opt.timestep == scenario.physics.timestep

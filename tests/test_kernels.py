@@ -1,5 +1,7 @@
 """The control ticks' compiled kernels against the numpy expressions they replaced, byte for byte
 on random states: trajectories (and every table measured before them) depend on these bits."""
+import math
+
 import numpy as np
 
 from acsla import firmware as W
@@ -122,12 +124,17 @@ def test_the_clamp_flag_follows_the_servos_through_episodes():
     assert physics._any_clamped is False and not physics._yaw_clamped.any()
 
 
+# The C library's trigonometry, elementwise: what the kernels call. numpy's own is the same bits on
+# an AVX2 machine; on an AVX-512 one its SVML paths differ in the last bit in a few percent of calls.
+libm_cos, libm_sin, libm_atan2 = (np.vectorize(f, otypes=[float]) for f in (math.cos, math.sin, math.atan2))
+
+
 def numpy_reflect(xy, heading, size, margin):
-    """reflect_at_boundary as the numpy expression it was before the kernel."""
-    cx, cy = np.cos(heading), np.sin(heading)
+    """reflect_at_boundary as the numpy expression it was before the kernel (C library trigonometry)."""
+    cx, cy = libm_cos(heading), libm_sin(heading)
     out_x = ((xy[:, 0] < margin) & (cx < 0)) | ((xy[:, 0] > size[0] - margin) & (cx > 0))
     out_y = ((xy[:, 1] < margin) & (cy < 0)) | ((xy[:, 1] > size[1] - margin) & (cy > 0))
-    return np.arctan2(np.where(out_y, -cy, cy), np.where(out_x, -cx, cx)), out_x | out_y
+    return libm_atan2(np.where(out_y, -cy, cy), np.where(out_x, -cx, cx)), out_x | out_y
 
 
 def test_the_boundary_guard_kernels_equal_the_numpy_form():
@@ -146,8 +153,8 @@ def test_the_boundary_guard_kernels_equal_the_numpy_form():
             assert same(got[0], want[0]) and same(got[1], want[1])
             dpsi = np.clip(change, -max_turn, max_turn)
             goal, guarded = numpy_reflect(xy[:, :2], base + dpsi, size, margin)
-            inward = np.arctan2(size[1] / 2 - xy[:, 1], size[0] / 2 - xy[:, 0])
-            side = np.where(guard_turn == 0, np.where(np.sin(inward - base) >= 0, 1.0, -1.0), guard_turn)
+            inward = libm_atan2(size[1] / 2 - xy[:, 1], size[0] / 2 - xy[:, 0])
+            side = np.where(guard_turn == 0, np.where(libm_sin(inward - base) >= 0, 1.0, -1.0), guard_turn)
             applied = np.where(guarded, side * np.minimum(np.mod(side * (goal - base), 2 * np.pi), max_turn), dpsi)
             kept = guard_turn.copy()
             nominal, got_applied = A._command(change, base, xy, size[0], size[1], margin, max_turn, kept)
