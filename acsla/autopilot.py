@@ -79,7 +79,10 @@ class Autopilot:
         """
         base = self.physics.auv_headings()  # Δψ is relative to where the hull points now
         xy = self.physics.auv_positions()
-        self.nominal, applied = _command(np.broadcast_to(np.asarray(heading_change, dtype=float), base.shape), base, xy, float(self.size[0]), float(self.size[1]), float(self.margin), float(self.max_turn), self.guard_turn)
+        change = np.asarray(heading_change, dtype=float)
+        if change.shape != base.shape:  # one Δψ for all (broadcast_to costs more than the guard's maths)
+            change = np.broadcast_to(change, base.shape)
+        self.nominal, applied = _command(change, base, xy, float(self.size[0]), float(self.size[1]), float(self.margin), float(self.max_turn), self.guard_turn)
         self.tick = 0
         return applied
 

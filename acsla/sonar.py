@@ -209,20 +209,31 @@ class Occluders:
 @numba.njit(cache=True, nogil=True)
 def _near(centres, radius, own, origins, starts, auv, unit, length):  # pragma: no cover - compiled
     """Occluders.near: rays whose segment's nearest point to a sphere (not their own hull's) lies
-    within its radius."""
+    within its radius. Each AUV's rays are tested only against the spheres within reach of its
+    longest ray (a millimetre to spare, far beyond the test's rounding): the rest cannot pass."""
     n, s = origins.shape[0], centres.shape[0]
+    longest = np.zeros(n)
+    for r in range(auv.size):
+        longest[auv[r]] = max(longest[auv[r]], length[r])
     gap2 = np.empty((n, s))  # squared distance of the sonar to each centre minus the radius squared
+    reach = np.empty((n, s), np.int64)  # per AUV, the spheres its rays can meet, in order
+    count = np.zeros(n, np.int64)
     for i in range(n):
         for j in range(s):
             dx, dy, dz = centres[j, 0] - origins[i, 0], centres[j, 1] - origins[i, 1], centres[j, 2] - origins[i, 2]
-            gap2[i, j] = np.inf if own[i, j] else dx * dx + dy * dy + dz * dz - radius[j] * radius[j]
+            square = dx * dx + dy * dy + dz * dz
+            gap2[i, j] = np.inf if own[i, j] else square - radius[j] * radius[j]
+            if not own[i, j] and np.sqrt(square) - radius[j] <= longest[i] + 1e-3:
+                reach[i, count[i]] = j
+                count[i] += 1
     rays = np.empty(auv.size, np.int64)
     found = 0
     for r in range(auv.size):
         a = auv[r]
         ux, uy, uz = unit[r, 0], unit[r, 1], unit[r, 2]
         base = ux * starts[r, 0] + uy * starts[r, 1] + uz * starts[r, 2]
-        for j in range(s):
+        for k in range(count[a]):
+            j = reach[a, k]
             along = ux * centres[j, 0] + uy * centres[j, 1] + uz * centres[j, 2] - base  # projection on the ray
             t = min(max(along, 0.0), length[r])
             if gap2[a, j] + t * (t - 2.0 * along) <= 0:

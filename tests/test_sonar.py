@@ -423,3 +423,36 @@ def test_footprint_is_the_whole_grid_test_restricted_to_its_window(overrides):
     assert np.array_equal(auv, expected_auv) and np.array_equal(cell, expected_cell)
     assert np.array_equal(slant, full[expected_auv, expected_cell])
     assert inside[len(origins) - 20:].any()  # the circle's points do find cells
+
+
+def test_the_occluder_test_skips_only_spheres_out_of_reach():
+    """_near tests each AUV's rays only against spheres within reach of its longest ray: the rays
+    it returns are those of the test against every sphere, on random rays, some grazing a sphere."""
+    from acsla.sonar import _near
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        n, s, m = rng.integers(1, 6), rng.integers(1, 9), rng.integers(1, 200)
+        origins = rng.uniform(0, 20, (n, 3))
+        centres = rng.uniform(0, 20, (s, 3))
+        radius = rng.uniform(0.05, 2.0, s)
+        own = np.zeros((n, s), dtype=bool)
+        own[rng.integers(n), rng.integers(s)] = True
+        auv = np.sort(rng.integers(0, n, m))
+        unit = rng.normal(size=(m, 3))
+        unit /= np.linalg.norm(unit, axis=1, keepdims=True)
+        aim = rng.integers(0, s, m)  # half the rays point at a sphere: hits and near misses
+        towards = centres[aim] - origins[auv] + rng.normal(0, 0.5, (m, 3))
+        towards /= np.linalg.norm(towards, axis=1, keepdims=True)
+        unit = np.where((rng.random(m) < 0.5)[:, None], towards, unit)
+        length = rng.uniform(0.5, 12.0, m)
+        length[rng.random(m) < 0.02] = np.inf  # a ray the tracer found no end for
+        starts = origins[auv]
+        d = centres[None] - origins[:, None]  # the kernel's operations in its order (no BLAS)
+        gap2 = np.where(own, np.inf, d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2] - radius * radius)
+        u = unit[:, None, :]
+        base = unit[:, 0] * starts[:, 0] + unit[:, 1] * starts[:, 1] + unit[:, 2] * starts[:, 2]
+        along = u[..., 0] * centres[:, 0] + u[..., 1] * centres[:, 1] + u[..., 2] * centres[:, 2] - base[:, None]
+        t = np.minimum(np.maximum(along, 0.0), length[:, None])
+        want = np.flatnonzero((gap2[auv] + t * (t - 2.0 * along) <= 0).any(axis=1))
+        assert np.array_equal(_near(centres, radius, own, origins, starts, auv, unit, length), want), trial
