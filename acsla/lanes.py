@@ -8,13 +8,15 @@ import math
 import numpy as np
 
 from acsla.autopilot import LineOfSight, lane_routes
+from acsla.lane_split import row_routes
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
 
 # The planners.* fields that shape the lane plan, and so observation.route's lanes as well as the
-# lawnmower's (the last: whether a lap's end empties the route); acsla.policies.OWN_FIELDS lists
-# them among the lawnmower's, and acsla.evaluate keeps them compared while a route policy's rows are there.
-ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire")
+# lawnmower's (lawnmower_reacquire: whether a lap's end empties the route; lane_split: how a crowded
+# team shares the lanes); acsla.policies.OWN_FIELDS lists them among the lawnmower's, and
+# acsla.evaluate keeps them compared while a route policy's rows are there.
+ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split")
 
 
 def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
@@ -68,7 +70,10 @@ def lane_positions(scenario: Scenario, seabed: SeabedMap, sonar_depth: float) ->
 
 def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarray, passing: bool = False) -> tuple[np.ndarray, LineOfSight]:
     """The lanes at the sonars' mean depth (`sonar_origins` (N, 3) at the episode's start) and the
-    team's routes over them under line-of-sight guidance (`passing`: LineOfSight's switching)."""
+    team's routes over them under line-of-sight guidance (`passing`: LineOfSight's switching):
+    planners.lane_split none flies them abreast one lane per AUV (autopilot.lane_routes), rows cuts
+    them among a crowded team from where each AUV starts (acsla.lane_split)."""
     lanes = lane_positions(scenario, seabed, float(-sonar_origins[:, 2].mean()))
     m = scenario.mission
-    return lanes, LineOfSight(lane_routes(scenario, lanes), m.lookahead, m.acceptance_radius, passing)
+    routes = row_routes(scenario, lanes, sonar_origins[:, :2]) if scenario.planners.lane_split == "rows" else lane_routes(scenario, lanes)
+    return lanes, LineOfSight(routes, m.lookahead, m.acceptance_radius, passing)
