@@ -279,6 +279,8 @@ RULES = {
     "route-not-bool": ({"observation.route": "yes"}, "observation.route", "expected true/false"),
     "route-switch-unknown": ({"observation.route_switch": "near"}, "observation.route_switch", "must be one of reach, pass"),
     "lawnmower-switch-unknown": ({"planners.lawnmower_switch": "near"}, "planners.lawnmower_switch", "must be one of reach, pass"),
+    "lane-split-unknown": ({"planners.lane_split": "columns"}, "planners.lane_split", "must be one of none, rows"),
+    "lane-split-not-text": ({"planners.lane_split": 2}, "planners.lane_split", "expected a string"),
     "d_max=d_min": ({"sonar.d_max": 4.0}, "sonar.d_max", "must be > d_min"),
     "d_max<d_min": ({"sonar.d_max": 3.0}, "sonar.d_max", "must be > d_min"),
     "control_every-not-dividing": ({"physics.control_every": 30}, "physics.control_every", "must divide substeps (50)"),
@@ -302,6 +304,7 @@ ACCEPTED = {
     "targets=cells": ({"region.cells": [2, 2], "targets.count": 4}, lambda s: s.targets.count == 4),
     "depth-just-above": ({"team.depth": 3.9}, lambda s: s.team.depth == 3.9),
     "num_auvs=1": ({"team.num_auvs": 1}, lambda s: s.team.num_auvs == 1),
+    "lane-split-rows": ({"planners.lane_split": "rows"}, lambda s: s.planners.lane_split == "rows"),
     "start-at-avoidance-radius-on-margin": (
         {"team.num_auvs": 2, "team.start.positions": [[3.0, 22.0], [5.0, 22.0]]},
         lambda s: s.team.start.positions == [(3.0, 22.0), (5.0, 22.0)],
