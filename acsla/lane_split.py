@@ -101,22 +101,24 @@ def row_routes(scenario: Scenario, lanes: np.ndarray, starts: np.ndarray) -> lis
     routes: list[np.ndarray] = [np.zeros((0, 2))] * n
     if full:
         slots = lane_routes(scenario, lanes[:full])  # slot k: the k-th lane from the west of every pass
-        order = assignment(np.array([[np.hypot(*(slot[0] - s)) ** 2 for s in starts] for slot in slots]))
+        firsts = np.array([slot[0] for slot in slots])
+        gap = firsts[:, None] - starts[None]
+        order = assignment(np.hypot(gap[..., 0], gap[..., 1]) ** 2)  # [slot, AUV]: squared transit
         routes = [slots[int(np.flatnonzero(order == i)[0])] for i in range(n)]
     left = lanes[full:]
     if len(left) == 0:
         return routes
     here = np.array([r[-1] if len(r) else s for r, s in zip(routes, starts)])  # where each AUV is when the leftovers begin
-    south = (inset, sy - inset)
+    north = (inset, sy - inset)  # a lane flown northwards
     if full:  # the next pass of the boustrophedon: from where the last one ended
-        ends = south if routes[0][-1, 1] < sy / 2 else south[::-1]
+        ends = north if routes[0][-1, 1] < sy / 2 else north[::-1]
     else:  # away from the team's start
-        ends = south if starts[:, 1].mean() <= sy / 2 else south[::-1]
+        ends = north if starts[:, 1].mean() <= sy / 2 else north[::-1]
     counts = piece_counts(left, ends, n, starts.mean(axis=0)) if not full else np.ones(len(left), dtype=int)
     legs = pieces(left, ends, counts)
     length = np.linalg.norm(legs[:, 1] - legs[:, 0], axis=1)
     transit = np.linalg.norm(legs[:, None, 0] - here[None], axis=2)  # (pieces, AUVs)
-    done = np.array([sum(np.linalg.norm(np.diff(r, axis=0), axis=1)) if len(r) > 1 else 0.0 for r in routes])
+    done = np.array([np.linalg.norm(np.diff(r, axis=0), axis=1).sum() for r in routes])  # route flown so far (0 without passes)
     taker = assignment((done[None] + transit + length[:, None]) ** 2)
     for leg, auv in zip(legs, taker):
         routes[auv] = np.vstack([routes[auv], leg])
