@@ -2,7 +2,8 @@
 # lawnmower teacher and the route on the crowded team's lane plan (planners.lane_split: rows, lanes
 # cut along their length), so that training shows short lane pieces and lane-to-lane transits that
 # 4 AUVs with one lane each never show (issue #16, goal 2: team sizes never trained on).
-#   acsla train ddpg --config train/ddpg_lawnmower_route_rows8.yaml
+#   acsla train ddpg --config train/ddpg_lawnmower_route_rows8.yaml   # 18 min on 2 processes
+# Result (docs/learning.md, session 17): 7-11% behind greedy on 8 and 16 AUVs where its teacher is ahead; not shipped.
 seed: 0
 env:
   scenario: paper
