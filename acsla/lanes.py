@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from acsla.autopilot import LineOfSight, lane_routes
+from acsla.belief import undeclared
 from acsla.lane_split import row_routes
 from acsla.scenario import Scenario
 from acsla.seabed import SeabedMap
@@ -77,3 +78,28 @@ def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarra
     m = scenario.mission
     routes = row_routes(scenario, lanes, sonar_origins[:, :2]) if scenario.planners.lane_split == "rows" else lane_routes(scenario, lanes)
     return lanes, LineOfSight(routes, m.lookahead, m.acceptance_radius, passing)
+
+
+def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, active: np.ndarray, auvs: np.ndarray) -> np.ndarray:
+    """(N, 2) where the re-acquisition phase sends each AUV of `auvs` (the others: where they are):
+    the nearest cell its own map `P` holds undecided (the team map's when its own is decided), each
+    AUV in turn claiming a sensing radius around its goal for itself; with nothing open, a metre
+    ahead. The lawnmower flies to these goals, and observation.route_endgame shows them."""
+    b = scenario.belief
+    undecided = undeclared(P, b.p_minus, b.p_plus)
+    team = P[active].mean(axis=0)
+    team_open = undeclared(team, b.p_minus, b.p_plus)
+    goals = xy[:, :2].copy()
+    claimed = np.zeros(P.shape[1], dtype=bool)
+    for i in auvs:  # a loop over AUVs, each claiming cells for the next
+        own = undecided[i] if undecided[i].any() else team_open
+        open_cells = np.flatnonzero(own & ~claimed)
+        if open_cells.size == 0:
+            open_cells = np.flatnonzero(own)
+        if open_cells.size == 0:
+            goals[i] = xy[i, :2] + np.column_stack([np.cos(headings), np.sin(headings)])[i]
+            continue
+        d = np.linalg.norm(cell_xy[open_cells] - xy[i, :2], axis=1)
+        goals[i] = cell_xy[open_cells[d.argmin()]]
+        claimed |= np.linalg.norm(cell_xy - goals[i], axis=1) <= scenario.team.sensing_radius
+    return goals

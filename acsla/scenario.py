@@ -19,8 +19,9 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 # The survey route's fields (Observation.route*) belong to a trained policy, not to the world: a
 # policy flies with the values it was trained with (acsla.searchers.scenario_for), and no baseline
 # reads them, so a results folder does not compare them.
-ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade", "route_switch")
+ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade", "route_switch", "route_endgame")
 ROUTE_SWITCHES = ("reach", "pass")
+ROUTE_ENDGAMES = ("none", "reacquire")
 LANE_SPLITS = ("none", "rows")  # planners.lane_split: one lane per AUV and pass (autopilot.lane_routes), or acsla.lane_split's
 MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
@@ -367,6 +368,10 @@ class Observation:
     # as the lawnmower's guide) or pass (also once the AUV is less than that short of it along the
     # leg, however far to the side: a policy that cuts a lane's corner is not sent back to it).
     route_switch: str = "reach"
+    # Once an AUV's lanes are flown (planners.lawnmower_reacquire): none, the route is empty (the
+    # map alone guides the endgame); reacquire, a line from the AUV to the cell the lawnmower's
+    # re-acquisition would go for (acsla.lanes.reacquisition_goals), re-chosen every step.
+    route_endgame: str = "none"
 
     def check(self, prefix: str) -> None:
         _positive(prefix, position_sigma=self.position_sigma, neighbour_sigma=self.neighbour_sigma, ego_cells=self.ego_cells, ego_resolution=self.ego_resolution, route_length=self.route_length, route_width=self.route_width)
@@ -374,6 +379,8 @@ class Observation:
             raise ConfigError(f"{prefix}.route_fade", f"must be in [0, 1), got {self.route_fade}")
         if self.route_switch not in ROUTE_SWITCHES:
             raise ConfigError(f"{prefix}.route_switch", f"must be one of {', '.join(ROUTE_SWITCHES)}, got {self.route_switch!r}")
+        if self.route_endgame not in ROUTE_ENDGAMES:
+            raise ConfigError(f"{prefix}.route_endgame", f"must be one of {', '.join(ROUTE_ENDGAMES)}, got {self.route_endgame!r}")
 
 
 @dataclass(frozen=True)

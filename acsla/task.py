@@ -20,7 +20,7 @@ from acsla.belief import LogOddsCells, log_odds, scan_increments
 from acsla.fusion import TeamBelief, neighbours
 from acsla.grid import cells_clear_of
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
-from acsla.lanes import survey_guide
+from acsla.lanes import reacquisition_goals, survey_guide
 from acsla.observation import ObservationBuilder, RouteView
 from acsla.scenario import Scenario, load_scenario
 from acsla.simulation import World
@@ -183,18 +183,27 @@ class CooperativeSearch(base.Task):
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
         positions = physics.auv_positions()
-        return self.observer.build(self.P, positions, physics.auv_headings(), self.heard, self.belief.heard_others, self._route_ahead(positions[:, :2]))
+        headings = physics.auv_headings()
+        return self.observer.build(self.P, positions, headings, self.heard, self.belief.heard_others, self._route_ahead(positions, headings))
 
-    def _route_ahead(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    def _route_ahead(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Each AUV's lanes ahead (observation.route), the guide advanced once per decision step
-        as the lawnmower advances its own: none once its lanes are flown (if it then
-        re-acquires) or for a failed AUV."""
+        as the lawnmower advances its own; once its lanes are flown (if it then re-acquires)
+        nothing, or with observation.route_endgame reacquire the line to the cell the lawnmower's
+        re-acquisition would go for; nothing for a failed AUV."""
         if self.survey is None:
             return None
         if self._route is None or self._route[0] != self.step:
             o = self.scenario.observation
+            xy = positions[:, :2]
             vertices, real = self.survey.ahead(self.survey.aim_points(xy), o.route_length)
-            real &= (self.world.active & ~((self.survey.laps > 0) & self.scenario.planners.lawnmower_reacquire))[:, None]
+            endgame = self.world.active & (self.survey.laps > 0) & self.scenario.planners.lawnmower_reacquire
+            real &= (self.world.active & ~endgame)[:, None]
+            if o.route_endgame == "reacquire" and endgame.any():
+                goals = reacquisition_goals(self.scenario, self.world.sonar.cell_xy, self.P, positions, headings, self.world.active, np.flatnonzero(endgame))
+                vertices[endgame, 0] = xy[endgame]
+                vertices[endgame, 1:] = goals[endgame][:, None]
+                real[endgame, :2] = True
             self._route = (self.step, (vertices, real))
         return self._route[1]
 

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acsla.belief import undeclared
-from acsla.lanes import survey_guide
+from acsla.lanes import reacquisition_goals, survey_guide
 from acsla.policies.base import steer, towards
 from acsla.task import CooperativeSearch, TeamView
 
@@ -33,21 +32,4 @@ class Lawnmower:
     def _reacquire(self, view: TeamView, auvs: np.ndarray) -> np.ndarray:
         """Headings over the nearest undecided cell of each AUV's own map (the team map's when
         its own is decided), each AUV claiming a sensing radius around its goal for itself."""
-        b = self.scenario.belief
-        undecided = undeclared(view.P, b.p_minus, b.p_plus)
-        team = view.P[view.active].mean(axis=0)
-        team_open = undeclared(team, b.p_minus, b.p_plus)
-        goals = view.positions[:, :2].copy()
-        claimed = np.zeros(view.P.shape[1], dtype=bool)
-        for i in auvs:  # a loop over AUVs, each claiming cells for the next
-            own = undecided[i] if undecided[i].any() else team_open
-            open_cells = np.flatnonzero(own & ~claimed)
-            if open_cells.size == 0:
-                open_cells = np.flatnonzero(own)
-            if open_cells.size == 0:
-                goals[i] = view.positions[i, :2] + np.column_stack([np.cos(view.headings), np.sin(view.headings)])[i]
-                continue
-            d = np.linalg.norm(self.cell_xy[open_cells] - view.positions[i, :2], axis=1)
-            goals[i] = self.cell_xy[open_cells[d.argmin()]]
-            claimed |= np.linalg.norm(self.cell_xy - goals[i], axis=1) <= self.scenario.team.sensing_radius
-        return towards(view, goals)
+        return towards(view, reacquisition_goals(self.scenario, self.cell_xy, view.P, view.positions, view.headings, view.active, auvs))
