@@ -192,3 +192,45 @@ def test_the_pass_rule_keeps_the_route_in_step_with_a_pass_lawnmower():
         action = mower.act(env.task.view(ts.observation))
         np.testing.assert_array_equal(mower.guide.index, env.task.survey.index)
         ts = env.step(action)
+
+
+def test_the_endgame_route_leads_to_the_lawnmowers_re_acquisition_goal():
+    """observation.route_endgame reacquire: once an AUV's lanes are flown its route is the line
+    from it to the cell the lawnmower's re-acquisition flies to (the same goal, step for step), and
+    the channel shows it; the lawnmower flies the same episode with either endgame."""
+    from acsla.lanes import reacquisition_goals
+
+    def run(endgame: str) -> list:
+        env = make_env("paper", seed=3, **{"observation.route": True, "observation.route_endgame": endgame, "fusion.mode": "exact_once", "team.num_auvs": 8})
+        ts = env.reset()
+        task = env.task
+        mower = make_policy("lawnmower", np.random.default_rng(0))
+        mower.reset(task)
+        actions, shown = [], []
+        while not ts.last():
+            view = task.view(ts.observation)
+            action = mower.act(view)
+            done = np.flatnonzero(task.survey.laps > 0)
+            if done.size:
+                vertices, real = task._route_ahead(view.positions, view.headings)
+                if endgame == "reacquire":
+                    goals = reacquisition_goals(task.scenario, task.world.sonar.cell_xy, view.P, view.positions, view.headings, view.active, done)
+                    assert real[done, :2].all() and not real[done, 2:].any()
+                    np.testing.assert_array_equal(vertices[done, 0], view.positions[done, :2])
+                    np.testing.assert_array_equal(vertices[done, 1], goals[done])
+                shown.append(ts.observation["ego"][done, -1].max())
+            actions.append(action)
+            ts = env.step(action)
+        return actions, shown
+
+    none_actions, none_shown = run("none")
+    endgame_actions, endgame_shown = run("reacquire")
+    assert all(np.array_equal(a, b) for a, b in zip(none_actions, endgame_actions)) and len(none_actions) == len(endgame_actions)
+    assert none_shown and max(none_shown) == 0.0 and max(endgame_shown) > 0.5
+
+
+def test_a_bad_route_endgame_is_refused_in_one_line():
+    from acsla.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"observation.route_endgame: must be one of none, reacquire, got 'goal'"):
+        load_scenario("paper", {"observation.route_endgame": "goal"})
