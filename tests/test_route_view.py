@@ -131,7 +131,7 @@ def route_checkpoint(tmp_path: Path) -> Path:
 
 def test_a_route_policy_flies_with_its_own_route_beside_the_baselines(tmp_path, capsys):
     route = route_checkpoint(tmp_path)
-    assert own_overrides(str(route)) == {"observation.route": True, "observation.route_length": 10.0, "observation.route_width": 1.0, "observation.route_fade": 0.7, "observation.route_switch": "reach"}
+    assert own_overrides(str(route)) == {"observation.route": True, "observation.route_length": 10.0, "observation.route_width": 1.0, "observation.route_fade": 0.7, "observation.route_switch": "reach", "observation.route_endgame": "none"}
     assert own_overrides(str(paths.ROOT / "docs" / "models" / "acsla_ddpg_teacher.pt"))["observation.route"] is False
     assert own_overrides("greedy") == {}
     out = tmp_path / "ev"
