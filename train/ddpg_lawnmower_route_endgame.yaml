@@ -1,7 +1,9 @@
 # train/ddpg_lawnmower_route_pass.yaml with the endgame on the route channel too
 # (observation.route_endgame: reacquire): once an AUV's lanes are flown, the route shows the line to
 # the cell the teacher's re-acquisition goes for, instead of nothing. 4,000 RL steps.
-#   acsla train ddpg --config train/ddpg_lawnmower_route_endgame.yaml
+#   acsla train ddpg --config train/ddpg_lawnmower_route_endgame.yaml   # 16 min on 2 processes
+# Result (docs/learning.md, session 17): level with route_pass on the training setting, 0.89x greedy
+# with 16 AUVs, far slower with 3 and 4 AUVs from the (8, 8) start; not shipped.
 seed: 0
 env:
   scenario: paper
