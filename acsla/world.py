@@ -198,8 +198,8 @@ class WorldPhysics(dm_mujoco.Physics):
         self._unreleased_steps = 1
         self._servos_on = not (m.opt.disableactuator >> SERVO_GROUP) & 1
         # what the compiled decision loop (acsla.firmware.fly) reads and writes
-        self._addresses = (m.ptr._address, self.data.ptr._address)
         self._timestep_view = timestep_view(m.ptr)
+        self._timestep_model = m.ptr._address  # the model the view reads
         self._setpoint = np.empty((3, self.num_auvs))
         self._yaw_rate = evenly_spaced(self.data.ptr.qvel, self.yaw_dof)
         self._yaw_fluid = evenly_spaced(self.data.ptr.qfrc_fluid, self.yaw_dof)
@@ -232,8 +232,10 @@ class WorldPhysics(dm_mujoco.Physics):
         m, d = self.model.ptr, self.data.ptr
         unstable = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         ctrl = self._servo_ctrl
+        if m._address != self._timestep_model:  # the structs' addresses are read at every call, never kept stale
+            self._timestep_view, self._timestep_model = timestep_view(m), m._address
         self._phase, self.controller.tick, self._any_clamped, self._unreleased_steps = fly(
-            *self._addresses, self._timestep_view, nstep, self._phase, self.controller.tick, self._any_clamped, self._unreleased_steps,
+            m._address, d._address, self._timestep_view, nstep, self._phase, self.controller.tick, self._any_clamped, self._unreleased_steps,
             self.control_every, self._timestep, self._clamped_timestep, *self.controller.hold(),
             self._qpos, self.qpos_adr, self._z, self._setpoint, ctrl["surge"], ctrl["heave"], ctrl["yaw"],
             self.yaw_split, self._yaw_target, self._yaw_rate, self._yaw_fluid, self.yaw_gain, self.yaw_torque_limit, self.yaw_inertia,
