@@ -184,7 +184,9 @@ def setup_differences(a: dict[str, Any], b: dict[str, Any], ran: set[str] | None
     from acsla.searchers import reads_route
 
     a, b = with_defaults(as_recorded(a)), with_defaults(as_recorded(b))
-    unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran for name in own]
+    # The lawnmower's endgame planner (planners.lawnmower_endgame) reads its own fields in its rows.
+    endgames = {d["planners"]["lawnmower_endgame"] for d in (a, b)} if ran is not None and "lawnmower" in ran else set()
+    unused = [name for planner, own in OWN_FIELDS.items() if ran is not None and planner not in ran | endgames for name in own]
     if ran is not None and any(reads_route(p) for p in ran):  # a route policy's input is the lane plan
         unused = [name for name in unused if name not in ROUTE_PLANNER_FIELDS]
     for section, name in [*SWEPT, *(("planners", n) for n in unused), *(("observation", n) for n in ROUTE_FIELDS)]:

@@ -22,7 +22,7 @@ POLICIES = (*PLANNERS, "waypoints")  # waypoints: the scenario's mission routes,
 # not depend on them (acsla.evaluate resumes such a folder after they change).
 OWN_FIELDS = {
     "random": ("random_turn_probability",),
-    "lawnmower": (*ROUTE_PLANNER_FIELDS, "lawnmower_switch"),  # the lane plan's fields (also observation.route's) and its switching
+    "lawnmower": (*ROUTE_PLANNER_FIELDS, "lawnmower_switch", "lawnmower_endgame"),  # the lane plan's fields (also observation.route's) and its switching
     "coverage": ("coverage_arrive",),
     "greedy": ("greedy_horizon", "greedy_candidates", "greedy_min_gain"),
     "lookahead": tuple(f.name for f in fields(Planners) if f.name.startswith("lookahead_")),

@@ -52,6 +52,11 @@ class GreedyInformation:
         return np.stack([px, py, np.broadcast_to(sonar[:, 2, None, None], px.shape)], axis=-1)
 
     def act(self, view: TeamView) -> np.ndarray:
+        return steer(view, self.desired(view), self.scenario)
+
+    def desired(self, view: TeamView, planning: np.ndarray | None = None) -> np.ndarray:
+        """(N,) desired headings: greedy's plan for the active AUVs among `planning` (a mask;
+        None: all), in index order, each claiming cells for the next; the others keep theirs."""
         sc = self.scenario
         c = view.P.shape[1]
         k, horizon = len(self.turns), sc.planners.greedy_horizon
@@ -60,9 +65,9 @@ class GreedyInformation:
         desired = view.headings.copy()
         undecided = undeclared(view.P, sc.belief.p_minus, sc.belief.p_plus)
         prior = entropy(view.P)  # (N, cells), gathered per look below
-        active = np.flatnonzero(view.active)
+        active = np.flatnonzero(view.active if planning is None else view.active & planning)
         if active.size == 0:
-            return steer(view, desired, sc)
+            return desired
         # Every active AUV's predicted looks in one footprint query (claims do not change them).
         points = self._predicted_sonar(view.positions[active, :2], view.headings[active], sonar[active])  # (A, K, H, 3)
         origin, cells, p_ds, p_fs = self.task.expected_footprint(points.reshape(-1, 3))
@@ -90,4 +95,4 @@ class GreedyInformation:
             goal = frontier[d.argmin()]
             desired[i] = heading_to(view, i, self.cell_xy[goal])
             claimed |= np.linalg.norm(self.cell_xy - self.cell_xy[goal], axis=1) <= sc.team.sensing_radius
-        return steer(view, desired, sc)
+        return desired

@@ -10,6 +10,8 @@ import numpy as np
 
 from acsla.lanes import reacquisition_goals, survey_guide
 from acsla.policies.base import steer, towards
+from acsla.policies.greedy import GreedyInformation
+from acsla.policies.lookahead import LookaheadPlanner
 from acsla.task import CooperativeSearch, TeamView
 
 
@@ -20,12 +22,19 @@ class Lawnmower:
         self.scenario = task.scenario
         self.lanes, self.guide = survey_guide(task.scenario, task.world.seabed, task.world.physics.sonar_origins(), task.scenario.planners.lawnmower_switch == "pass")
         self.cell_xy = task.world.sonar.cell_xy
+        self.endgame = {"greedy": GreedyInformation, "lookahead": LookaheadPlanner}.get(task.scenario.planners.lawnmower_endgame, lambda: None)()
+        if self.endgame is not None:
+            self.endgame.reset(task)
 
     def act(self, view: TeamView) -> np.ndarray:
         dpsi = self.guide.heading_change(view.positions[:, :2], view.headings)
         desired = view.headings + dpsi
         reacquiring = np.flatnonzero((self.guide.laps > 0) & view.active & self.scenario.planners.lawnmower_reacquire)
-        if reacquiring.size:
+        if reacquiring.size and self.endgame is not None:
+            mask = np.zeros(len(desired), dtype=bool)
+            mask[reacquiring] = True
+            desired[reacquiring] = self.endgame.desired(view, mask)[reacquiring]
+        elif reacquiring.size:
             desired[reacquiring] = self._reacquire(view, reacquiring)[reacquiring]
         return steer(view, desired, self.scenario)
 

@@ -143,12 +143,17 @@ class LookaheadPlanner:
         return np.maximum(self.l_empty - low, 0.0), np.maximum(high - self.l_target, 0.0)
 
     def act(self, view: TeamView) -> np.ndarray:
+        return steer(view, self.desired(view), self.scenario)
+
+    def desired(self, view: TeamView, planning: np.ndarray | None = None) -> np.ndarray:
+        """(N,) desired headings: the plan for the active AUVs among `planning` (a mask; None:
+        all), in index order, each claiming evidence for the next; the others keep theirs."""
         sc, cfg = self.scenario, self.scenario.planners
         c = view.P.shape[1]
         desired = view.headings.copy()
-        active = np.flatnonzero(view.active)
+        active = np.flatnonzero(view.active if planning is None else view.active & planning)
         if active.size == 0:
-            return steer(view, desired, sc)
+            return desired
         need0, need1 = self._needs(view)
         claimed0, claimed1 = np.zeros(c), np.zeros(c)  # evidence AUVs earlier in the turn order will gather
         frontier: list[int] = []
@@ -185,7 +190,7 @@ class LookaheadPlanner:
         if cfg.lookahead_courier:
             for i, mate in self._couriers(view, [i for i in frontier if i not in goals]).items():
                 desired[i] = heading_to(view, i, view.positions[mate, :2])
-        return steer(view, desired, sc)
+        return desired
 
     def _couriers(self, view: TeamView, idle: list[int]) -> dict[int, int]:
         """For AUVs with nothing left to look at: the nearest working teammate (by travel time) out

@@ -1,0 +1,85 @@
+"""planners.lawnmower_endgame: once an AUV's lanes are flown, a planner flies its re-acquisition."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from acsla.config import ConfigError
+from acsla.evaluate import same_setup
+from acsla.policies import OWN_FIELDS, make_policy
+from acsla.policies.base import steer
+from acsla.scenario import load_scenario
+from acsla.task import make_env
+
+# The seamount's flanks hide cells from the lanes, so the re-acquisition has work to do.
+STEEP = {"fusion.mode": "exact_once", "episode.k_max": 400}
+
+
+def test_an_unknown_endgame_is_refused_naming_the_field():
+    with pytest.raises(ConfigError, match=r"planners\.lawnmower_endgame.*must be one of nearest, greedy, lookahead, got 'courier'"):
+        load_scenario("paper", {"planners.lawnmower_endgame": "courier"})
+
+
+@pytest.mark.parametrize("endgame", ["greedy", "lookahead"])
+def test_the_lanes_are_flown_as_before_and_the_endgame_is_the_planners(endgame):
+    """Step for step on one trajectory: an AUV on its lanes turns as the nearest-cell lawnmower
+    turns it, and one whose lanes are flown as the endgame planner plans it for the AUVs
+    re-acquiring (the others take no part in its claims); the episode ends decided."""
+    env = make_env("seamount", seed=0, **STEEP, **{"planners.lawnmower_endgame": endgame})
+    task = env.task
+    task.reseed(0)
+    step = env.reset()
+    mower, nearest, planner = make_policy("lawnmower", np.random.default_rng(0)), make_policy("lawnmower", np.random.default_rng(0)), make_policy(endgame, np.random.default_rng(0))
+    for policy in (mower, nearest, planner):
+        policy.reset(task)
+    nearest.endgame = None  # the same lanes, with the nearest-cell re-acquisition
+    differed = 0
+    while not step.last():
+        view = task.view(step.observation)
+        action = mower.act(view)
+        lanes = ~((mower.guide.laps > 0) & view.active)
+        before = nearest.act(view)
+        np.testing.assert_array_equal(action[lanes], before[lanes])
+        if not lanes.all():
+            planned = steer(view, planner.desired(view, ~lanes), task.scenario)
+            np.testing.assert_array_equal(action[~lanes], planned[~lanes])
+            differed += int((before[~lanes] != action[~lanes]).any())
+        step = env.step(action)
+    summary = task.episode_summary()
+    assert summary["hit_k_max"] == 0 and summary["accuracy"] == 1.0, summary
+    assert (mower.guide.laps > 0).all() and differed > 0  # every AUV reached its endgame, which is not the nearest cell's
+
+
+def test_a_planners_subset_leaves_the_others_out_of_its_claims():
+    """desired(view, mask): the masked AUVs planned as if the others were not searching; the
+    others keep their headings."""
+    env = make_env("paper", seed=0, **STEEP)
+    task = env.task
+    task.reseed(0)
+    step = env.reset()
+    greedy = make_policy("greedy", np.random.default_rng(0))
+    greedy.reset(task)
+    for _ in range(5):
+        step = env.step(greedy.act(task.view(step.observation)))
+    view = task.view(step.observation)
+    mask = np.array([False, True, False, True])
+    planned = greedy.desired(view, mask)
+    alone = greedy.desired(dataclasses.replace(view, active=view.active & mask))
+    np.testing.assert_array_equal(planned, alone)
+    np.testing.assert_array_equal(planned[~mask], view.headings[~mask])
+    np.testing.assert_array_equal(steer(view, greedy.desired(view), task.scenario), greedy.act(view))
+
+
+def test_the_endgame_planners_fields_are_compared_where_the_lawnmower_ran():
+    assert "lawnmower_endgame" in OWN_FIELDS["lawnmower"]
+    nearest = load_scenario("paper").to_dict()
+    ahead = load_scenario("paper", {"planners.lawnmower_endgame": "lookahead"}).to_dict()
+    longer = load_scenario("paper", {"planners.lawnmower_endgame": "lookahead", "planners.lookahead_horizon": 6}).to_dict()
+    assert same_setup(nearest, ahead, {"greedy"}) and not same_setup(nearest, ahead, {"lawnmower"})
+    assert not same_setup(ahead, longer, {"lawnmower"})  # the endgame reads lookahead_horizon
+    assert same_setup(nearest, load_scenario("paper", {"planners.lookahead_horizon": 6}).to_dict(), {"lawnmower"})  # the nearest endgame does not
+    recorded = load_scenario("paper").to_dict()
+    del recorded["planners"]["lawnmower_endgame"]  # a folder written before the field: the nearest cell
+    assert same_setup(recorded, nearest, {"lawnmower"}) and not same_setup(recorded, ahead, {"lawnmower"})

@@ -1,0 +1,95 @@
+"""Every cell of docs/generalisation.md flown by the lawnmower on the rows lane plan with each
+re-acquisition endgame (planners.lawnmower_endgame), against greedy on the same seeds.
+
+    python train/generalisation_endgame.py --out docs/results/generalisation_endgame [--episodes 20] [--workers 2]   # from the checkout
+
+Each cell is train/generalisation.py's command (the same settings and seeds 0..episodes-1) with
+`--set planners.lane_split=rows --set planners.lawnmower_endgame=E`, one folder per endgame
+(<out>/<E>/<cell>); greedy, which reads neither field, flies once, in the `nearest` folders. A
+rerun skips finished cells. The table (<out>/table.md) gives each endgame's mean search time, its
+ratio to greedy's, and its paired difference with greedy and with the nearest-cell endgame.
+"""
+from __future__ import annotations
+
+import argparse
+import runpy
+import shlex
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+TABLE = runpy.run_path(str(HERE / "generalisation.py"))
+ENDGAMES = ("nearest", "lookahead", "greedy")  # acsla.scenario.LANE_ENDGAMES, the default first
+
+
+def policies(endgame: str) -> list[str]:
+    return ["lawnmower", "greedy"] if endgame == "nearest" else ["lawnmower"]
+
+
+def summary(out: Path, endgames: tuple[str, ...] = ENDGAMES) -> str:
+    """One row per (cell, team size): greedy, then the lawnmower under each endgame: mean ± s.e.,
+    × greedy, − greedy paired, − nearest paired; accuracy where below 100%."""
+    from acsla.evaluate import mean_se, read_rows
+
+    head = " | ".join(f"{e}: steps, × greedy, − greedy, − nearest" for e in endgames)
+    lines = [f"| terrain | region | AUVs | episodes | greedy | {head} |", "|" + "---|" * (5 + len(endgames))]
+    for folder, scenario, region, teams in TABLE["CELLS"]:
+        rows = {e: read_rows(out / e / folder / "episodes.csv") for e in endgames}
+        for n in teams:
+            def times(endgame: str, policy: str) -> dict[int, dict]:
+                return {r["seed"]: r for r in rows[endgame] if r["num_auvs"] == n and r["policy"] == policy}
+
+            greedy, nearest = times("nearest", "greedy"), times("nearest", "lawnmower")
+            if not greedy:
+                continue
+            g_mean, g_se = mean_se([r["search_time"] for r in greedy.values()])
+            cells = []
+            for e in endgames:
+                ours = times(e, "lawnmower")
+                if not ours:
+                    cells.append("–")
+                    continue
+                mean, se = mean_se([r["search_time"] for r in ours.values()])
+                accuracy = mean_se([r["accuracy"] for r in ours.values()])[0]
+                d_g = mean_se([r["search_time"] - greedy[s]["search_time"] for s, r in ours.items() if s in greedy])
+                d_n = mean_se([r["search_time"] - nearest[s]["search_time"] for s, r in ours.items() if s in nearest])
+                against = f", {d_n[0]:+.0f} ± {d_n[1]:.0f}" if e != "nearest" else ""
+                cells.append(f"{mean:.0f} ± {se:.0f}{f' ({100 * accuracy:.1f}%)' if accuracy < 1 else ''}, **{mean / g_mean:.2f}**, {d_g[0]:+.0f} ± {d_g[1]:.0f}{against}")
+            shown = "/".join(str(c) for c in sorted({len(greedy), *(len(times(e, "lawnmower")) for e in endgames)}))
+            lines.append(f"| {TABLE['TERRAIN'][scenario]} | {region} m | {n} | {shown} | {g_mean:.0f} ± {g_se:.0f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    from acsla.cli import main as acsla
+    from acsla.evaluate import read_rows
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="docs/results/generalisation_endgame")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--endgame", nargs="+", choices=ENDGAMES, default=list(ENDGAMES), help="the endgames to fly (nearest holds greedy's episodes too)")
+    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
+    args = parser.parse_args()
+    out = Path(args.out)
+    for endgame in args.endgame:
+        for folder, scenario, region, teams in TABLE["CELLS"]:
+            if args.only is not None and folder not in args.only:
+                continue
+            flown = policies(endgame)
+            settings = {"planners.lane_split": "rows", "planners.lawnmower_endgame": endgame}
+            argv = TABLE["command"](folder, scenario, region, teams, out / endgame, args.episodes, args.workers, flown, settings)
+            print("acsla " + shlex.join(argv), flush=True)
+            if len(read_rows(out / endgame / folder / "episodes.csv")) >= args.episodes * len(flown) * len(teams):
+                continue
+            code = acsla(argv)
+            for name in TABLE["PRUNED"]:
+                (out / endgame / folder / name).unlink(missing_ok=True)
+            if code:
+                raise SystemExit(code)
+    text = summary(out, tuple(e for e in ENDGAMES if (out / e).exists()))
+    (out / "table.md").write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
