@@ -3,7 +3,9 @@ abreast by the team in boustrophedon passes (autopilot.lane_routes) under the wo
 line-of-sight guidance, then a re-acquisition phase as a real survey flies it: an AUV whose lanes
 are flown goes back to the cells its map still holds undecided, passing over each one (straight
 down the terrain hides nothing), the nearest first, one AUV per cell's neighbourhood. Cells the
-lanes left open (shadowed flanks, a lost AUV's lanes) are covered there."""
+lanes left open (shadowed flanks, a lost AUV's lanes) are covered there. With
+planners.lawnmower_endgame greedy or lookahead, that planner flies the re-acquiring AUVs instead
+(planning them alone, in index order: the AUVs still on their lanes take no part in its claims)."""
 from __future__ import annotations
 
 import numpy as np
