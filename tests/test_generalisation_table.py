@@ -27,3 +27,23 @@ def test_summary_names_the_fastest_policy_of_each_row_against_greedy(tmp_path):
     assert rows["4"].endswith("| 90 ± 10 | 100 ± 20 | -10 ± 30 | lawnmower, 0.90x |"), rows["4"]
     assert rows["8"].endswith("| 50 ± 0 (99.0%) | 60 ± 0 | -10 ± 0 | greedy, 1.00x |"), rows["8"]
     assert all(line.endswith("| – | – |") for line in lines[2:] if not line.startswith("| paper (trained) | 25 m"))
+
+
+def test_the_endgame_table_pairs_each_endgame_with_greedy_and_the_nearest_cell(tmp_path):
+    """train/generalisation_endgame.py: greedy from the nearest folders, each endgame's lawnmower
+    as steps, × greedy, − greedy and − nearest, paired on seeds."""
+    endgame = runpy.run_path(str(paths.TRAIN / "generalisation_endgame.py"))
+    flown = {"nearest": {"lawnmower": [90, 110], "greedy": [100, 120]}, "lookahead": {"lawnmower": [80, 90]}}
+    for name, policies in flown.items():
+        folder = tmp_path / name / "trench_60m"
+        folder.mkdir(parents=True)
+        with (folder / "episodes.csv").open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["policy", "targets", "num_auvs", "seed", *METRICS])
+            writer.writeheader()
+            for policy, values in policies.items():
+                for seed, t in enumerate(values):
+                    writer.writerow({"policy": policy, "targets": 3, "num_auvs": 16, "seed": seed, **{m: 0 for m in METRICS}, "search_time": t, "accuracy": 1.0})
+    lines = endgame["summary"](tmp_path, ("nearest", "lookahead")).splitlines()
+    assert lines[0].startswith("| terrain | region | AUVs | episodes | greedy | nearest: steps")
+    (row,) = lines[2:]
+    assert row == "| trench | 60 m | 16 | 2 | 110 ± 10 | 100 ± 10, **0.91**, -10 ± 0 | 85 ± 5, **0.77**, -25 ± 5, -15 ± 5 |", row
