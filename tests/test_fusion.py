@@ -313,3 +313,18 @@ def test_dropped_out_auv_keeps_its_frozen_map(mode):
 def test_bad_mode_rejected():
     with pytest.raises(ValueError, match="fusion mode"):
         TeamBelief(2, 2, "gossip", L_MAX)
+
+
+def test_exact_once_maps_holding_the_same_evidence_can_differ():
+    """The clamp at l_max makes an exact_once map depend on the order its increments arrived in:
+    two AUVs that have exchanged everything (equal sums and stamps) can still disagree on a cell,
+    and only new looks move them. This is why, late in an exact_once search, the team map (their
+    mean) can stay open on cells that one map has decided although every message has arrived."""
+    team = TeamBelief(2, 1, "exact_once", l_max=2.0)
+    alone, both = np.eye(2, dtype=bool), np.ones((2, 2), dtype=bool)
+    team.update(np.array([[1.5], [0.0]]), np.array([[True], [False]]), alone, 1)  # AUV 0 looks twice, AUV 1 once
+    team.update(np.array([[1.5], [-1.0]]), np.array([[True], [True]]), alone, 2)
+    team.update(np.zeros((2, 1)), np.zeros((2, 1), dtype=bool), both, 3)  # they meet
+    np.testing.assert_array_equal(team.evidence[0], team.evidence[1])
+    np.testing.assert_array_equal(team.evidence_step[0], team.evidence_step[1])
+    assert team.L[0, 0] == 1.0 and team.L[1, 0] == 2.0, team.L  # 0: 1.5, clamped 2, then -1; 1: -1, then +3 clamped to 2
