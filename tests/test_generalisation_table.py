@@ -47,3 +47,23 @@ def test_the_endgame_table_pairs_each_endgame_with_greedy_and_the_nearest_cell(t
     assert lines[0].startswith("| terrain | region | AUVs | episodes | greedy | nearest: steps")
     (row,) = lines[2:]
     assert row == "| trench | 60 m | 16 | 2 | 110 ± 10 | 100 ± 10, **0.91**, -10 ± 0 | 85 ± 5, **0.77**, -25 ± 5, -15 ± 5 |", row
+
+
+def test_the_endgame_trace_follows_the_episode_evaluate_flies():
+    """train/endgame_trace.py: the lanes end inside the episode, no map leaves more cells
+    undecided than the team map, and the episode is the one acsla evaluate flies for that seed."""
+    import numpy as np
+
+    from acsla.evaluate import play
+    from acsla.policies import make_policy
+    from acsla.scenario import load_scenario
+    from acsla.task import make_env
+
+    script = runpy.run_path(str(paths.TRAIN / "endgame_trace.py"))
+    scenario = load_scenario("paper", {"fusion.mode": "exact_once", "planners.lane_split": "rows", "episode.k_max": 400})
+    t = script["trace"](make_env(scenario), 0, 10)
+    assert 0 < t["lanes_end"] < t["search_time"] < 400
+    steps, team_open, nobody = np.array(t["trace"]).T
+    assert (np.diff(steps) == 10).all() and (nobody <= team_open).all() and team_open[0] > 0
+    assert len(t["holes"]) <= scenario.region.num_cells
+    assert play(make_env(scenario), make_policy("lawnmower", np.random.default_rng(0)), 0)["search_time"] == t["search_time"]
