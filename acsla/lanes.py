@@ -17,7 +17,7 @@ from acsla.seabed import SeabedMap
 # lawnmower's (lawnmower_reacquire: whether a lap's end empties the route; lane_split: how a crowded
 # team shares the lanes); acsla.policies.OWN_FIELDS lists them among the lawnmower's, and
 # acsla.evaluate keeps them compared while a route policy's rows are there.
-ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split")
+ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split", "lawnmower_holes_first")
 
 
 def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
@@ -91,6 +91,8 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     team_open = undeclared(team, b.p_minus, b.p_plus)
     goals = xy[:, :2].copy()
     claimed = np.zeros(P.shape[1], dtype=bool)
+    if scenario.planners.lawnmower_holes_first and len(auvs) == active.sum():  # once every lane is flown (before, the lanes' own path holds most holes)
+        auvs = _holes_first(scenario, cell_xy, undecided, xy, active, auvs, goals, claimed)
     for i in auvs:  # a loop over AUVs, each claiming cells for the next
         own = undecided[i] if undecided[i].any() else team_open
         open_cells = np.flatnonzero(own & ~claimed)
@@ -103,3 +105,22 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
         goals[i] = cell_xy[open_cells[d.argmin()]]
         claimed |= np.linalg.norm(cell_xy - goals[i], axis=1) <= scenario.team.sensing_radius
     return goals
+
+
+def _holes_first(scenario: Scenario, cell_xy: np.ndarray, undecided: np.ndarray, xy: np.ndarray, active: np.ndarray, auvs: np.ndarray, goals: np.ndarray, claimed: np.ndarray) -> np.ndarray:
+    """planners.lawnmower_holes_first: the cells no working map has decided (holes: nobody has
+    seen them well enough, so no sharing will decide them) each get the nearest AUV first, the
+    closest (AUV, hole) pair at a time, each claiming R_s around its hole. Fills `goals` and
+    `claimed` for those AUVs and returns the others, which go on to the nearest cell as before."""
+    holes = (undecided | ~active[:, None]).all(axis=0)
+    rest = [int(i) for i in auvs]
+    while rest:  # a loop over AUVs (<= 32), one hole cluster each
+        cells = np.flatnonzero(holes & ~claimed)
+        if cells.size == 0:
+            break
+        d = np.linalg.norm(cell_xy[cells][None, :, :] - xy[rest, None, :2], axis=2)  # (AUVs, holes)
+        a, h = np.unravel_index(int(d.argmin()), d.shape)
+        i = rest.pop(a)
+        goals[i] = cell_xy[cells[h]]
+        claimed |= np.linalg.norm(cell_xy - goals[i], axis=1) <= scenario.team.sensing_radius
+    return np.array(rest, dtype=int)

@@ -4,8 +4,9 @@ re-acquisition endgame (planners.lawnmower_endgame), against greedy on the same 
     python train/generalisation_endgame.py --out docs/results/generalisation_endgame [--episodes 20] [--workers 2]   # from the checkout
 
 Each cell is train/generalisation.py's command (the same settings and seeds 0..episodes-1) with
-`--set planners.lane_split=rows --set planners.lawnmower_endgame=E`, one folder per endgame
-(<out>/<E>/<cell>); greedy, which reads neither field, flies once, in the `nearest` folders. A
+`--set planners.lane_split=rows --set planners.lawnmower_endgame=E` (and, for the holes variant,
+`--set planners.lawnmower_holes_first=true`), one folder per variant (<out>/<variant>/<cell>);
+greedy, which reads none of these fields, flies once, in the `nearest` folders. A
 rerun skips finished cells. The table (<out>/table.md) gives each endgame's mean search time, its
 ratio to greedy's, and its paired difference with greedy and with the nearest-cell endgame.
 """
@@ -18,7 +19,16 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 TABLE = runpy.run_path(str(HERE / "generalisation.py"))
-ENDGAMES = ("nearest", "lookahead", "greedy")  # acsla.scenario.LANE_ENDGAMES, the default first
+# Each variant's settings on top of the rows plan, the default (the nearest cell) first: the
+# endgames of planners.lawnmower_endgame (acsla.scenario.LANE_ENDGAMES), and the nearest cell with
+# the holes (cells no map has decided) taken first, planners.lawnmower_holes_first.
+VARIANTS = {
+    "nearest": {},
+    "lookahead": {"planners.lawnmower_endgame": "lookahead"},
+    "greedy": {"planners.lawnmower_endgame": "greedy"},
+    "holes": {"planners.lawnmower_holes_first": "true"},
+}
+ENDGAMES = tuple(VARIANTS)
 
 
 def policies(endgame: str) -> list[str]:
@@ -67,16 +77,16 @@ def main() -> None:
     parser.add_argument("--out", default="docs/results/generalisation_endgame")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--endgame", nargs="+", choices=ENDGAMES, default=list(ENDGAMES), help="the endgames to fly (nearest holds greedy's episodes too)")
+    parser.add_argument("--variant", nargs="+", choices=ENDGAMES, default=list(ENDGAMES), help="the variants to fly (nearest holds greedy's episodes too)")
     parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
     args = parser.parse_args()
     out = Path(args.out)
-    for endgame in args.endgame:
+    for endgame in args.variant:
         for folder, scenario, region, teams in TABLE["CELLS"]:
             if args.only is not None and folder not in args.only:
                 continue
             flown = policies(endgame)
-            settings = {"planners.lane_split": "rows", "planners.lawnmower_endgame": endgame}
+            settings = {"planners.lane_split": "rows", "planners.lawnmower_endgame": "nearest", **VARIANTS[endgame]}
             argv = TABLE["command"](folder, scenario, region, teams, out / endgame, args.episodes, args.workers, flown, settings)
             print("acsla " + shlex.join(argv), flush=True)
             if len(read_rows(out / endgame / folder / "episodes.csv")) >= args.episodes * len(flown) * len(teams):
