@@ -84,7 +84,9 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     """(N, 2) where the re-acquisition phase sends each AUV of `auvs` (the others: where they are):
     the nearest cell its own map `P` holds undecided (the team map's when its own is decided), each
     AUV in turn claiming a sensing radius around its goal for itself; with nothing open, a metre
-    ahead. The lawnmower flies to these goals, and observation.route_endgame shows them."""
+    ahead. With planners.lawnmower_holes_first, once every working AUV is in this phase, the
+    cells no working map has decided go first, each to the nearest AUV. The lawnmower flies to
+    these goals, and observation.route_endgame shows them."""
     b = scenario.belief
     undecided = undeclared(P, b.p_minus, b.p_plus)
     team = P[active].mean(axis=0)

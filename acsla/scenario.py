@@ -395,7 +395,7 @@ class Planners:
     lane_overlap: float = 0.9  # lawnmower: lane spacing = overlap x (sum of the two half-swaths), at most overlap x R_c
     lawnmower_reacquire: bool = True  # lawnmower: once its lanes are flown an AUV goes over the cells still undecided (false: flies its lanes again, as before)
     lawnmower_endgame: str = "nearest"  # lawnmower, once an AUV's lanes are flown (lawnmower_reacquire): nearest, over the nearest undecided cell; greedy, greedy's expected-information plan for the AUVs re-acquiring (the others fly their lanes)
-    lawnmower_holes_first: bool = False  # lawnmower and observation.route_endgame: the cells no working map has decided each get the nearest re-acquiring AUV first (acsla.lanes.reacquisition_goals); false: every AUV takes the nearest cell its own map leaves open
+    lawnmower_holes_first: bool = False  # lawnmower and observation.route_endgame: once every lane is flown, the cells no working map has decided each get the nearest AUV first (acsla.lanes.reacquisition_goals); false: every AUV takes the nearest cell its own map leaves open
     lawnmower_switch: str = "reach"  # lawnmower: its guide moves on at a waypoint reached, or also once passed along the leg (pass; observation.route_switch)
     lane_split: str = "none"  # lawnmower and observation.route: none, one lane per AUV and pass (a crowded team's lanes re-spaced to one per AUV); rows, the leftover lanes cut along their length among the team (acsla/lane_split.py)
     coverage_arrive: float = 1.0  # m; coverage control: closer to the centroid than this, aim past it

@@ -83,3 +83,30 @@ def test_the_endgame_planners_fields_are_compared_where_the_lawnmower_ran():
     recorded = load_scenario("paper").to_dict()
     del recorded["planners"]["lawnmower_endgame"]  # a folder written before the field: the nearest cell
     assert same_setup(recorded, nearest, {"lawnmower"}) and not same_setup(recorded, ahead, {"lawnmower"})
+
+
+def test_holes_first_sends_the_nearest_auv_to_each_cell_no_map_has_decided():
+    """planners.lawnmower_holes_first: once every AUV's lanes are flown, each cell undecided on
+    every working map (a hole) gets the nearest AUV, the closest pair first; the others go for the
+    nearest cell their own map leaves open, as before. While lanes are flown, nothing changes."""
+    from acsla.grid import cell_centres
+    from acsla.lanes import ROUTE_PLANNER_FIELDS, reacquisition_goals
+
+    sc = load_scenario("paper", {"planners.lawnmower_holes_first": True})
+    before = load_scenario("paper")
+    cell_xy = cell_centres(sc.region)
+    P = np.full((3, len(cell_xy)), 0.001)  # every map decided...
+    hole, own = np.argmin(np.linalg.norm(cell_xy - [2.5, 2.5], axis=1)), np.argmin(np.linalg.norm(cell_xy - [20.5, 20.5], axis=1))
+    P[:, hole] = 0.5  # ...but one cell, open on all three
+    P[1, own] = 0.5  # and one open on AUV 1's map only, next to it
+    xy = np.array([[12.0, 12.0, -2.0], [19.0, 19.0, -2.0], [4.0, 12.0, -2.0]])
+    headings, active, everyone = np.zeros(3), np.ones(3, dtype=bool), np.arange(3)
+    goals = reacquisition_goals(sc, cell_xy, P, xy, headings, active, everyone)
+    np.testing.assert_array_equal(goals[2], cell_xy[hole])  # the nearest AUV takes the hole
+    np.testing.assert_array_equal(goals[1], cell_xy[own])  # the rest as before
+    plain = reacquisition_goals(before, cell_xy, P, xy, headings, active, everyone)
+    np.testing.assert_array_equal(plain[0], cell_xy[hole])  # before: AUV 0 (first in the turn order) claimed it
+    some = np.array([1, 2])  # AUV 0 still on its lanes: the holes rule waits
+    np.testing.assert_array_equal(reacquisition_goals(sc, cell_xy, P, xy, headings, active, some), reacquisition_goals(before, cell_xy, P, xy, headings, active, some))
+    assert "lawnmower_holes_first" in ROUTE_PLANNER_FIELDS and "lawnmower_holes_first" in OWN_FIELDS["lawnmower"]
+    assert not same_setup(before.to_dict(), sc.to_dict(), {"lawnmower"}) and same_setup(before.to_dict(), sc.to_dict(), {"greedy"})
