@@ -22,7 +22,7 @@ from acsla.config import ConfigError, apply_overrides, build, read_yaml, require
 ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade", "route_switch", "route_endgame")
 ROUTE_SWITCHES = ("reach", "pass")
 ROUTE_ENDGAMES = ("none", "reacquire")
-LANE_ENDGAMES = ("nearest", "greedy", "lookahead")  # planners.lawnmower_endgame: the nearest undecided cell (acsla.lanes.reacquisition_goals), or greedy's plan
+LANE_ENDGAMES = ("nearest", "greedy", "lookahead")  # planners.lawnmower_endgame: the nearest undecided cell (acsla.lanes.reacquisition_goals), or that planner's plan
 LANE_SPLITS = ("none", "rows")  # planners.lane_split: one lane per AUV and pass (autopilot.lane_routes), or acsla.lane_split's
 MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
@@ -394,7 +394,7 @@ class Planners:
     lane_quality: float = 0.8  # lawnmower: the swath is where p_d - 0.5 is at least this share of its value straight down
     lane_overlap: float = 0.9  # lawnmower: lane spacing = overlap x (sum of the two half-swaths), at most overlap x R_c
     lawnmower_reacquire: bool = True  # lawnmower: once its lanes are flown an AUV goes over the cells still undecided (false: flies its lanes again, as before)
-    lawnmower_endgame: str = "nearest"  # lawnmower, once an AUV's lanes are flown (lawnmower_reacquire): nearest, over the nearest undecided cell; greedy, greedy's expected-information plan for the AUVs re-acquiring (the others fly their lanes)
+    lawnmower_endgame: str = "nearest"  # lawnmower, once an AUV's lanes are flown (lawnmower_reacquire): nearest, over the nearest undecided cell; greedy or lookahead, that planner's plan for the AUVs re-acquiring (the others fly their lanes)
     lawnmower_holes_first: bool = False  # lawnmower and observation.route_endgame: once every lane is flown, the cells no working map has decided each get the nearest AUV first (acsla.lanes.reacquisition_goals); false: every AUV takes the nearest cell its own map leaves open
     lawnmower_switch: str = "reach"  # lawnmower: its guide moves on at a waypoint reached, or also once passed along the leg (pass; observation.route_switch)
     lane_split: str = "none"  # lawnmower and observation.route: none, one lane per AUV and pass (a crowded team's lanes re-spaced to one per AUV); rows, the leftover lanes cut along their length among the team (acsla/lane_split.py)
