@@ -3,6 +3,8 @@ against greedy, and the fastest policy that keeps 99.5% accuracy as a multiple o
 import csv
 import runpy
 
+import pytest
+
 from acsla import paths
 from acsla.evaluate import METRICS
 
@@ -67,3 +69,17 @@ def test_the_endgame_trace_follows_the_episode_evaluate_flies():
     assert (np.diff(steps) == 10).all() and (nobody <= team_open).all() and team_open[0] > 0
     assert len(t["holes"]) <= scenario.region.num_cells
     assert play(make_env(scenario), make_policy("lawnmower", np.random.default_rng(0)), 0)["search_time"] == t["search_time"]
+
+
+@pytest.mark.parametrize("script", ["generalisation.py", "generalisation_lanes.py", "generalisation_endgame.py"])
+def test_every_cell_script_refuses_an_unknown_cell_before_any_episode(script, tmp_path, monkeypatch, capsys):
+    """The three scripts share run_cells and its --only check: a cell name that is not theirs is
+    one line naming the known cells, exit 2, and nothing is written."""
+    import sys
+
+    monkeypatch.setattr(sys, "argv", [script, "--out", str(tmp_path / "out"), "--only", "paper_25m", "atlantis"])
+    with pytest.raises(SystemExit) as exit:
+        runpy.run_path(str(paths.TRAIN / script), run_name="__main__")
+    assert exit.value.code == 2
+    assert "--only: no cell atlantis (cells: paper_25m" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -53,6 +53,34 @@ def command(folder: str, scenario: str, region: int, teams: list[int], out: Path
     ]
 
 
+def known_cells(only: list[str] | None, cells: list = CELLS) -> str | None:
+    """The error for --only naming a cell that is not among `cells` (None: every name is known)."""
+    unknown = sorted(set(only or []) - {c[0] for c in cells})
+    return f"--only: no cell {', '.join(unknown)} (cells: {', '.join(c[0] for c in cells)})" if unknown else None
+
+
+def run_cells(out: Path, episodes: int, workers: int, policies: list[str], settings: dict[str, str] | None = None, only: list[str] | None = None, cells: list = CELLS) -> None:
+    """Each of `cells` (or those of `only`) through `acsla evaluate` into out/<cell>, each command
+    printed first; a finished cell is skipped (and was pruned: a rerun of `acsla evaluate` would
+    find no curves to plot), a new one pruned of its plots and curves. Exits with evaluate's code
+    if it fails."""
+    from acsla.cli import main as acsla
+    from acsla.evaluate import read_rows
+
+    for folder, scenario, region, teams in cells:
+        if only is not None and folder not in only:
+            continue
+        argv = command(folder, scenario, region, teams, out, episodes, workers, policies, settings)
+        print("acsla " + shlex.join(argv), flush=True)
+        if len(read_rows(out / folder / "episodes.csv")) >= episodes * len(policies) * len(teams):
+            continue
+        code = acsla(argv)
+        for name in PRUNED:
+            (out / folder / name).unlink(missing_ok=True)
+        if code:
+            raise SystemExit(code)
+
+
 def summary(out: Path, policies: list[str] = POLICIES) -> str:
     """One row per (cell, team size): mean search time ± s.e. per policy (accuracy and k_max hits
     where they are not 100% and 0), the first policy's time minus greedy's, paired on seeds, and
@@ -88,9 +116,6 @@ def summary(out: Path, policies: list[str] = POLICIES) -> str:
 
 
 def main() -> None:
-    from acsla.cli import main as acsla
-    from acsla.evaluate import read_rows
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="docs/results/generalisation")
     parser.add_argument("--episodes", type=int, default=20)
@@ -104,10 +129,8 @@ def main() -> None:
         parser.error("--policy: greedy must be among the policies (the last column pairs the first against it)")
     if len(set(args.policy)) != len(args.policy):
         parser.error("--policy: a policy is listed twice")
-    cells = {c[0] for c in CELLS}
-    unknown = sorted(set(args.only or []) - cells)
-    if unknown:
-        parser.error(f"--only: no cell {', '.join(unknown)} (cells: {', '.join(c[0] for c in CELLS)})")
+    if known_cells(args.only):
+        parser.error(known_cells(args.only))
     settings = {"fusion.mode": args.fusion}
     for item in args.set:
         key, sep, value = item.partition("=")
@@ -115,18 +138,7 @@ def main() -> None:
             parser.error(f"--set: expected KEY=VALUE, got {item!r}")
         settings[key] = value
     out = Path(args.out)
-    for folder, scenario, region, teams in CELLS:
-        if args.only is not None and folder not in args.only:
-            continue
-        argv = command(folder, scenario, region, teams, out, args.episodes, args.workers, args.policy, settings)
-        print("acsla " + shlex.join(argv), flush=True)
-        if len(read_rows(out / folder / "episodes.csv")) >= args.episodes * len(args.policy) * len(teams):
-            continue  # finished (and pruned: a rerun of `acsla evaluate` would find no curves to plot)
-        code = acsla(argv)
-        for name in PRUNED:
-            (out / folder / name).unlink(missing_ok=True)
-        if code:
-            raise SystemExit(code)
+    run_cells(out, args.episodes, args.workers, args.policy, settings, args.only)
     (out / "table.md").write_text(summary(out, args.policy) + "\n")
     print(summary(out, args.policy))
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import runpy
-import shlex
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -70,9 +69,6 @@ def summary(out: Path, endgames: tuple[str, ...] = ENDGAMES) -> str:
 
 
 def main() -> None:
-    from acsla.cli import main as acsla
-    from acsla.evaluate import read_rows
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="docs/results/generalisation_endgame")
     parser.add_argument("--episodes", type=int, default=20)
@@ -80,22 +76,12 @@ def main() -> None:
     parser.add_argument("--variant", nargs="+", choices=ENDGAMES, default=list(ENDGAMES), help="the variants to fly (nearest holds greedy's episodes too)")
     parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
     args = parser.parse_args()
+    if TABLE["known_cells"](args.only):
+        parser.error(TABLE["known_cells"](args.only))
     out = Path(args.out)
-    for endgame in args.variant:
-        for folder, scenario, region, teams in TABLE["CELLS"]:
-            if args.only is not None and folder not in args.only:
-                continue
-            flown = policies(endgame)
-            settings = {"planners.lane_split": "rows", "planners.lawnmower_endgame": "nearest", **VARIANTS[endgame]}
-            argv = TABLE["command"](folder, scenario, region, teams, out / endgame, args.episodes, args.workers, flown, settings)
-            print("acsla " + shlex.join(argv), flush=True)
-            if len(read_rows(out / endgame / folder / "episodes.csv")) >= args.episodes * len(flown) * len(teams):
-                continue
-            code = acsla(argv)
-            for name in TABLE["PRUNED"]:
-                (out / endgame / folder / name).unlink(missing_ok=True)
-            if code:
-                raise SystemExit(code)
+    for variant in args.variant:
+        settings = {"planners.lane_split": "rows", "planners.lawnmower_endgame": "nearest", **VARIANTS[variant]}
+        TABLE["run_cells"](out / variant, args.episodes, args.workers, policies(variant), settings, args.only)
     text = summary(out, tuple(e for e in ENDGAMES if (out / e).exists()))
     (out / "table.md").write_text(text + "\n")
     print(text)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import runpy
-import shlex
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -60,9 +59,6 @@ def summary(out: Path, before: Path, policies: list[str] = POLICIES) -> str:
 
 
 def main() -> None:
-    from acsla.cli import main as acsla
-    from acsla.evaluate import read_rows
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="docs/results/generalisation_lanes")
     parser.add_argument("--before", default="docs/results/generalisation", help="the lane_split: none folders (train/generalisation.py's)")
@@ -70,19 +66,10 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
     args = parser.parse_args()
+    if TABLE["known_cells"](args.only, CELLS):
+        parser.error(TABLE["known_cells"](args.only, CELLS))
     out = Path(args.out)
-    for folder, scenario, region, teams in CELLS:
-        if args.only is not None and folder not in args.only:
-            continue
-        argv = TABLE["command"](folder, scenario, region, teams, out, args.episodes, args.workers, POLICIES, SPLIT)
-        print("acsla " + shlex.join(argv), flush=True)
-        if len(read_rows(out / folder / "episodes.csv")) >= args.episodes * len(POLICIES) * len(teams):
-            continue
-        code = acsla(argv)
-        for name in TABLE["PRUNED"]:
-            (out / folder / name).unlink(missing_ok=True)
-        if code:
-            raise SystemExit(code)
+    TABLE["run_cells"](out, args.episodes, args.workers, POLICIES, SPLIT, args.only, CELLS)
     (out / "table.md").write_text(summary(out, Path(args.before)) + "\n")
     print(summary(out, Path(args.before)))
 
