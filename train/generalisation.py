@@ -53,6 +53,14 @@ def command(folder: str, scenario: str, region: int, teams: list[int], out: Path
     ]
 
 
+def cell_arguments(parser: argparse.ArgumentParser, out: str) -> None:
+    """The options every cell script takes: where, how many episodes, workers, which cells."""
+    parser.add_argument("--out", default=out)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
+
+
 def known_cells(only: list[str] | None, cells: list = CELLS) -> str | None:
     """The error for --only naming a cell that is not among `cells` (None: every name is known)."""
     unknown = sorted(set(only or []) - {c[0] for c in cells})
@@ -117,10 +125,7 @@ def summary(out: Path, policies: list[str] = POLICIES) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="docs/results/generalisation")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
+    cell_arguments(parser, "docs/results/generalisation")
     parser.add_argument("--policy", nargs="+", default=POLICIES, help="policies to fly (the first is paired against greedy, which must be listed)")
     parser.add_argument("--fusion", choices=("exact_once", "consensus"), default="exact_once", help="fusion mode of every cell")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a scenario setting for every cell (after the defaults above)")

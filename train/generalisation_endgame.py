@@ -70,11 +70,8 @@ def summary(out: Path, endgames: tuple[str, ...] = ENDGAMES) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="docs/results/generalisation_endgame")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--workers", type=int, default=1)
+    TABLE["cell_arguments"](parser, "docs/results/generalisation_endgame")
     parser.add_argument("--variant", nargs="+", choices=ENDGAMES, default=list(ENDGAMES), help="the variants to fly (nearest holds greedy's episodes too)")
-    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
     args = parser.parse_args()
     if TABLE["known_cells"](args.only):
         parser.error(TABLE["known_cells"](args.only))

@@ -60,11 +60,8 @@ def summary(out: Path, before: Path, policies: list[str] = POLICIES) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="docs/results/generalisation_lanes")
+    TABLE["cell_arguments"](parser, "docs/results/generalisation_lanes")
     parser.add_argument("--before", default="docs/results/generalisation", help="the lane_split: none folders (train/generalisation.py's)")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--only", nargs="*", default=None, help="run these cells only (folder names)")
     args = parser.parse_args()
     if TABLE["known_cells"](args.only, CELLS):
         parser.error(TABLE["known_cells"](args.only, CELLS))
