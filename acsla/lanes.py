@@ -17,7 +17,7 @@ from acsla.seabed import SeabedMap
 # lawnmower's (lawnmower_reacquire: whether a lap's end empties the route; lane_split: how a crowded
 # team shares the lanes); acsla.policies.OWN_FIELDS lists them among the lawnmower's, and
 # acsla.evaluate keeps them compared while a route policy's rows are there.
-ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split", "lawnmower_holes_first")
+ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split", "lawnmower_holes_first", "lawnmower_gather")
 
 
 def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
@@ -85,7 +85,11 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     the nearest cell its own map `P` holds undecided (the team map's when its own is decided), each
     AUV in turn claiming a sensing radius around its goal for itself; with nothing open, a metre
     ahead. With planners.lawnmower_holes_first, once every working AUV is in this phase, the
-    cells no working map has decided go first, each to the nearest AUV. The lawnmower flies to
+    cells no working map has decided go first, each to the nearest AUV. With
+    planners.lawnmower_gather meet, once every working AUV is in this phase, while the team map
+    lacks more decisions that some map holds than a sensing disc has cells (sharing, not looking,
+    is then what it needs) and the AUVs left (without a hole) are not one R_c network, those
+    head for their centroid, to meet. The lawnmower flies to
     these goals, and observation.route_endgame shows them."""
     b = scenario.belief
     undecided = undeclared(P, b.p_minus, b.p_plus)
@@ -93,8 +97,12 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     team_open = undeclared(team, b.p_minus, b.p_plus)
     goals = xy[:, :2].copy()
     claimed = np.zeros(P.shape[1], dtype=bool)
-    if scenario.planners.lawnmower_holes_first and len(auvs) == active.sum():  # once every lane is flown (before, the lanes' own path holds most holes)
+    every_lane_flown = len(auvs) == active.sum()
+    if scenario.planners.lawnmower_holes_first and every_lane_flown:  # once every lane is flown (before, the lanes' own path holds most holes)
         auvs = _holes_first(scenario, cell_xy, undecided, xy, active, auvs, goals, claimed)
+    if scenario.planners.lawnmower_gather == "meet" and every_lane_flown and len(auvs) and _unshared(scenario, undecided, team_open, active) and not _connected(xy, auvs, scenario.team.communication_radius):
+        goals[auvs] = xy[auvs, :2].mean(axis=0)
+        return goals
     for i in auvs:  # a loop over AUVs, each claiming cells for the next
         own = undecided[i] if undecided[i].any() else team_open
         open_cells = np.flatnonzero(own & ~claimed)
@@ -107,6 +115,28 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
         goals[i] = cell_xy[open_cells[d.argmin()]]
         claimed |= np.linalg.norm(cell_xy - goals[i], axis=1) <= scenario.team.sensing_radius
     return goals
+
+
+def _unshared(scenario: Scenario, undecided: np.ndarray, team_open: np.ndarray, active: np.ndarray) -> bool:
+    """Whether more cells are open on the team map while some working map decides them than a
+    sensing disc holds (then sharing, not looking, is what the team map lacks)."""
+    decided_somewhere = (~undecided & active[:, None]).any(axis=0)
+    disc = math.pi * scenario.team.sensing_radius**2 / float(np.prod(scenario.region.cell_size))
+    return int((team_open & decided_somewhere).sum()) > disc
+
+
+def _connected(xy: np.ndarray, auvs: np.ndarray, radius: float) -> bool:
+    """Whether the AUVs `auvs` form one network of links within `radius` (relays included)."""
+    working = np.asarray(auvs, dtype=int)
+    if working.size <= 1:
+        return True
+    near = np.linalg.norm(xy[working, None, :2] - xy[None, working, :2], axis=2) <= radius
+    reached = near[0].copy()
+    while True:  # grows by one hop per pass, at most N passes
+        grown = near[reached].any(axis=0) | reached
+        if (grown == reached).all():
+            return bool(reached.all())
+        reached = grown
 
 
 def _holes_first(scenario: Scenario, cell_xy: np.ndarray, undecided: np.ndarray, xy: np.ndarray, active: np.ndarray, auvs: np.ndarray, goals: np.ndarray, claimed: np.ndarray) -> np.ndarray:

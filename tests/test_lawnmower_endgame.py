@@ -110,3 +110,46 @@ def test_holes_first_sends_the_nearest_auv_to_each_cell_no_map_has_decided():
     np.testing.assert_array_equal(reacquisition_goals(sc, cell_xy, P, xy, headings, active, some), reacquisition_goals(before, cell_xy, P, xy, headings, active, some))
     assert "lawnmower_holes_first" in ROUTE_PLANNER_FIELDS and "lawnmower_holes_first" in OWN_FIELDS["lawnmower"]
     assert not same_setup(before.to_dict(), sc.to_dict(), {"lawnmower"}) and same_setup(before.to_dict(), sc.to_dict(), {"greedy"})
+
+
+def test_an_unknown_gather_is_refused_naming_the_field():
+    with pytest.raises(ConfigError, match=r"planners\.lawnmower_gather.*must be one of none, meet, got 'rendezvous'"):
+        load_scenario("paper", {"planners.lawnmower_gather": "rendezvous"})
+
+
+def test_meet_sends_the_team_to_its_centroid_while_its_maps_are_apart():
+    """planners.lawnmower_gather meet: once every lane is flown, while more cells are open on the
+    team map but decided on some map than a sensing disc holds, and the AUVs without a hole are
+    not one R_c network, those AUVs head for their centroid; a hole still gets its nearest AUV
+    first (holes first), and a connected team, a small disagreement or a lane still flown leaves
+    the goals as before."""
+    from acsla.grid import cell_centres
+    from acsla.lanes import ROUTE_PLANNER_FIELDS, reacquisition_goals
+
+    holes = load_scenario("paper", {"planners.lawnmower_holes_first": True})
+    meet = load_scenario("paper", {"planners.lawnmower_holes_first": True, "planners.lawnmower_gather": "meet"})
+    cell_xy = cell_centres(meet.region)
+    P = np.full((3, len(cell_xy)), 0.001)  # every map decided...
+    hole = np.argmin(np.linalg.norm(cell_xy - [2.5, 2.5], axis=1))
+    P[:, hole] = 0.5  # ...but one cell, open on all three
+    east = cell_xy[:, 0] > 12.5
+    P[0, east] = 0.5  # and AUV 0 has not heard of the eastern half: the team map leaves it open
+    xy = np.array([[2.0, 20.0, -2.0], [22.0, 20.0, -2.0], [4.0, 4.0, -2.0]])
+    headings, active, everyone = np.zeros(3), np.ones(3, dtype=bool), np.arange(3)
+    goals = reacquisition_goals(meet, cell_xy, P, xy, headings, active, everyone)
+    np.testing.assert_array_equal(goals[2], cell_xy[hole])  # the hole's nearest AUV takes it
+    np.testing.assert_allclose(goals[0], [12.0, 20.0])  # the other two meet halfway
+    np.testing.assert_allclose(goals[1], [12.0, 20.0])
+    apart = reacquisition_goals(holes, cell_xy, P, xy, headings, active, everyone)
+    assert not np.allclose(apart[0], [12.0, 20.0])  # without it: AUV 0 goes for its own open cells
+    near = xy.copy()
+    near[1, :2] = [9.0, 20.0]  # within R_c of AUV 0: connected, no meeting
+    np.testing.assert_array_equal(reacquisition_goals(meet, cell_xy, P, near, headings, active, everyone), reacquisition_goals(holes, cell_xy, P, near, headings, active, everyone))
+    few = P.copy()
+    few[0, east] = 0.001
+    few[0, np.flatnonzero(east)[:20]] = 0.5  # 20 cells apart: fewer than a sensing disc holds
+    np.testing.assert_array_equal(reacquisition_goals(meet, cell_xy, few, xy, headings, active, everyone), reacquisition_goals(holes, cell_xy, few, xy, headings, active, everyone))
+    some = np.array([0, 1])  # AUV 2 still on its lanes: the rule waits
+    np.testing.assert_array_equal(reacquisition_goals(meet, cell_xy, P, xy, headings, active, some), reacquisition_goals(holes, cell_xy, P, xy, headings, active, some))
+    assert "lawnmower_gather" in ROUTE_PLANNER_FIELDS and "lawnmower_gather" in OWN_FIELDS["lawnmower"]
+    assert not same_setup(holes.to_dict(), meet.to_dict(), {"lawnmower"}) and same_setup(holes.to_dict(), meet.to_dict(), {"greedy"})
