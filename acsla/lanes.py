@@ -89,7 +89,9 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     planners.lawnmower_gather meet, once every working AUV is in this phase, while the team map
     lacks more decisions that some map holds than a sensing disc has cells (sharing, not looking,
     is then what it needs) and the AUVs left (without a hole) are not one R_c network, those
-    head for their centroid, to meet. The lawnmower flies to
+    head for their centroid, to meet; with owners (or meet_owners, after the meeting rule), an
+    AUV whose map keeps cells open on the team map (the highest map where the mean is below one
+    half, the lowest above) goes for the nearest of those first. The lawnmower flies to
     these goals, and observation.route_endgame shows them."""
     b = scenario.belief
     undecided = undeclared(P, b.p_minus, b.p_plus)
@@ -100,11 +102,15 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     every_lane_flown = len(auvs) == active.sum()
     if scenario.planners.lawnmower_holes_first and every_lane_flown:  # once every lane is flown (before, the lanes' own path holds most holes)
         auvs = _holes_first(scenario, cell_xy, undecided, xy, active, auvs, goals, claimed)
-    if scenario.planners.lawnmower_gather == "meet" and every_lane_flown and len(auvs) and _unshared(scenario, undecided, team_open, active) and not _connected(xy, auvs, scenario.team.communication_radius):
+    gather = scenario.planners.lawnmower_gather
+    if gather in ("meet", "meet_owners") and every_lane_flown and len(auvs) and _unshared(scenario, undecided, team_open, active) and not _connected(xy, auvs, scenario.team.communication_radius):
         goals[auvs] = xy[auvs, :2].mean(axis=0)
         return goals
+    owner = _owners(P, team, team_open, active) if gather in ("owners", "meet_owners") and every_lane_flown else None
     for i in auvs:  # a loop over AUVs, each claiming cells for the next
         own = undecided[i] if undecided[i].any() else team_open
+        if owner is not None and (owner == i).any():
+            own = owner == i
         open_cells = np.flatnonzero(own & ~claimed)
         if open_cells.size == 0:
             open_cells = np.flatnonzero(own)
@@ -115,6 +121,15 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
         goals[i] = cell_xy[open_cells[d.argmin()]]
         claimed |= np.linalg.norm(cell_xy - goals[i], axis=1) <= scenario.team.sensing_radius
     return goals
+
+
+def _owners(P: np.ndarray, team: np.ndarray, team_open: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """(cells,) the working AUV whose map keeps each cell open on the team map (the mean of the
+    maps): on a mean below one half the highest map, above it the lowest; -1 where decided."""
+    working = np.flatnonzero(active)
+    high = working[P[working].argmax(axis=0)]
+    low = working[P[working].argmin(axis=0)]
+    return np.where(team_open, np.where(team < 0.5, high, low), -1)
 
 
 def _unshared(scenario: Scenario, undecided: np.ndarray, team_open: np.ndarray, active: np.ndarray) -> bool:

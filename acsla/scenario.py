@@ -23,7 +23,7 @@ ROUTE_FIELDS = ("route", "route_length", "route_width", "route_fade", "route_swi
 ROUTE_SWITCHES = ("reach", "pass")
 ROUTE_ENDGAMES = ("none", "reacquire")
 LANE_ENDGAMES = ("nearest", "greedy", "lookahead")  # planners.lawnmower_endgame: the nearest undecided cell (acsla.lanes.reacquisition_goals), or that planner's plan
-LANE_GATHERS = ("none", "meet")  # planners.lawnmower_gather: how the re-acquiring AUVs bring their maps together once every lane is flown (acsla.lanes.reacquisition_goals)
+LANE_GATHERS = ("none", "meet", "owners", "meet_owners")  # planners.lawnmower_gather: how the re-acquiring AUVs bring their maps together once every lane is flown (acsla.lanes.reacquisition_goals)
 LANE_SPLITS = ("none", "rows")  # planners.lane_split: one lane per AUV and pass (autopilot.lane_routes), or acsla.lane_split's
 MAX_AUVS = 32  # a 100 m region with 32 AUVs is a real survey
 HULL_DRAFT = 0.25  # m the hull, its fins and sonar reach below the hull centre (models/auv; tested)
@@ -397,7 +397,7 @@ class Planners:
     lawnmower_reacquire: bool = True  # lawnmower: once its lanes are flown an AUV goes over the cells still undecided (false: flies its lanes again, as before)
     lawnmower_endgame: str = "nearest"  # lawnmower, once an AUV's lanes are flown (lawnmower_reacquire): nearest, over the nearest undecided cell; greedy or lookahead, that planner's plan for the AUVs re-acquiring (the others fly their lanes)
     lawnmower_holes_first: bool = False  # lawnmower and observation.route_endgame: once every lane is flown, the cells no working map has decided each get the nearest AUV first (acsla.lanes.reacquisition_goals); false: every AUV takes the nearest cell its own map leaves open
-    lawnmower_gather: str = "none"  # lawnmower and observation.route_endgame, once every lane is flown: none, each AUV to its nearest open cell (as before); meet, while more cells than a sensing disc holds are open on the team map but decided on some map and the AUVs without a hole are not one R_c network, those head for their centroid (acsla.lanes.reacquisition_goals)
+    lawnmower_gather: str = "none"  # lawnmower and observation.route_endgame, once every lane is flown: none, each AUV to its nearest open cell (as before); meet, while more cells than a sensing disc holds are open on the team map but decided on some map and the AUVs without a hole are not one R_c network, those head for their centroid; owners, each AUV first to the nearest cell its own map keeps open on the team map (the highest map on a mean below one half, the lowest above); meet_owners, both (acsla.lanes.reacquisition_goals)
     lawnmower_switch: str = "reach"  # lawnmower: its guide moves on at a waypoint reached, or also once passed along the leg (pass; observation.route_switch)
     lane_split: str = "none"  # lawnmower and observation.route: none, one lane per AUV and pass (a crowded team's lanes re-spaced to one per AUV); rows, the leftover lanes cut along their length among the team (acsla/lane_split.py)
     coverage_arrive: float = 1.0  # m; coverage control: closer to the centroid than this, aim past it

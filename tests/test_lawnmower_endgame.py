@@ -113,7 +113,7 @@ def test_holes_first_sends_the_nearest_auv_to_each_cell_no_map_has_decided():
 
 
 def test_an_unknown_gather_is_refused_naming_the_field():
-    with pytest.raises(ConfigError, match=r"planners\.lawnmower_gather.*must be one of none, meet, got 'rendezvous'"):
+    with pytest.raises(ConfigError, match=r"planners\.lawnmower_gather.*must be one of none, meet, owners, meet_owners, got 'rendezvous'"):
         load_scenario("paper", {"planners.lawnmower_gather": "rendezvous"})
 
 
@@ -153,3 +153,31 @@ def test_meet_sends_the_team_to_its_centroid_while_its_maps_are_apart():
     np.testing.assert_array_equal(reacquisition_goals(meet, cell_xy, P, xy, headings, active, some), reacquisition_goals(holes, cell_xy, P, xy, headings, active, some))
     assert "lawnmower_gather" in ROUTE_PLANNER_FIELDS and "lawnmower_gather" in OWN_FIELDS["lawnmower"]
     assert not same_setup(holes.to_dict(), meet.to_dict(), {"lawnmower"}) and same_setup(holes.to_dict(), meet.to_dict(), {"greedy"})
+
+
+@pytest.mark.parametrize("gather", ["owners", "meet_owners"])
+def test_owners_sends_the_auv_whose_map_keeps_a_cell_open_on_the_team_map(gather):
+    """planners.lawnmower_gather owners: once every lane is flown, a cell the team map (the mean
+    of the maps) leaves open is first the goal of the AUV whose map keeps it open (the highest map
+    on a mean below one half), not of whichever AUV is nearest: here AUV 0's map alone calls a cell
+    a target that the others decide empty, and AUV 0 goes there although another open cell is
+    next to it. With a lane still flown the goals are as before."""
+    from acsla.grid import cell_centres
+    from acsla.lanes import reacquisition_goals
+
+    holes = load_scenario("paper", {"planners.lawnmower_holes_first": True})
+    owners = load_scenario("paper", {"planners.lawnmower_holes_first": True, "planners.lawnmower_gather": gather})
+    cell_xy = cell_centres(owners.region)
+    P = np.full((3, len(cell_xy)), 0.001)
+    near, far = np.argmin(np.linalg.norm(cell_xy - [13.5, 12.5], axis=1)), np.argmin(np.linalg.norm(cell_xy - [22.5, 22.5], axis=1))
+    P[1, near] = 0.5  # open on AUV 1's map only (the team map: open)
+    P[0, far] = 0.999  # AUV 0's map alone holds a target there (the team map: open)
+    xy = np.array([[12.0, 12.0, -2.0], [4.0, 12.0, -2.0], [4.0, 4.0, -2.0]])
+    headings, active, everyone = np.zeros(3), np.ones(3, dtype=bool), np.arange(3)
+    goals = reacquisition_goals(owners, cell_xy, P, xy, headings, active, everyone)
+    np.testing.assert_array_equal(goals[0], cell_xy[far])  # its own disagreement first
+    np.testing.assert_array_equal(goals[1], cell_xy[near])
+    before = reacquisition_goals(holes, cell_xy, P, xy, headings, active, everyone)
+    np.testing.assert_array_equal(before[0], cell_xy[near])  # without: the nearest open cell
+    some = np.array([0, 1])  # AUV 2 still on its lanes
+    np.testing.assert_array_equal(reacquisition_goals(owners, cell_xy, P, xy, headings, active, some), reacquisition_goals(holes, cell_xy, P, xy, headings, active, some))

@@ -21,13 +21,16 @@ TABLE = runpy.run_path(str(HERE / "generalisation.py"))
 # Each variant's settings on top of the rows plan, the default (the nearest cell) first: the
 # endgames of planners.lawnmower_endgame (acsla.scenario.LANE_ENDGAMES), and the nearest cell with
 # the holes (cells no map has decided) taken first, planners.lawnmower_holes_first, and with them
-# the team meeting while its maps are apart, planners.lawnmower_gather meet.
+# the team meeting while its maps are apart and/or each cell the team map leaves open flown by
+# the AUV whose map keeps it open (planners.lawnmower_gather meet, owners, meet_owners).
 VARIANTS = {
     "nearest": {},
     "lookahead": {"planners.lawnmower_endgame": "lookahead"},
     "greedy": {"planners.lawnmower_endgame": "greedy"},
     "holes": {"planners.lawnmower_holes_first": "true"},
     "meet": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "meet"},
+    "owners": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "owners"},
+    "meet_owners": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "meet_owners"},
 }
 ENDGAMES = tuple(VARIANTS)
 
