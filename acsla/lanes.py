@@ -17,7 +17,7 @@ from acsla.seabed import SeabedMap
 # lawnmower's (lawnmower_reacquire: whether a lap's end empties the route; lane_split: how a crowded
 # team shares the lanes); acsla.policies.OWN_FIELDS lists them among the lawnmower's, and
 # acsla.evaluate keeps them compared while a route policy's rows are there.
-ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split", "lawnmower_holes_first", "lawnmower_gather")
+ROUTE_PLANNER_FIELDS = ("lane_quality", "lane_overlap", "lawnmower_reacquire", "lane_split", "lawnmower_holes_first", "lawnmower_holes_early", "lawnmower_gather")
 
 
 def swath_half_width(scenario: Scenario, water_below: np.ndarray) -> np.ndarray:
@@ -80,12 +80,33 @@ def survey_guide(scenario: Scenario, seabed: SeabedMap, sonar_origins: np.ndarra
     return lanes, LineOfSight(routes, m.lookahead, m.acceptance_radius, passing)
 
 
-def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, active: np.ndarray, auvs: np.ndarray) -> np.ndarray:
+def legs_ahead(guide: LineOfSight, xy: np.ndarray, auvs: np.ndarray) -> np.ndarray:
+    """(K, 2, 2) the legs the AUVs `auvs` have still to fly on their lanes, from where each is."""
+    legs = []
+    for j in auvs:  # a loop over AUVs
+        route = guide.routes[j]
+        points = np.vstack([xy[j, :2], route[guide.index[j]:]])
+        legs += [[a, b] for a, b in zip(points[:-1], points[1:])]
+    return np.array(legs, dtype=float).reshape(-1, 2, 2)
+
+
+def _segment_distance(points: np.ndarray, legs: np.ndarray) -> np.ndarray:
+    """(M,) distance from each point to the nearest of `legs` (K, 2, 2); inf without legs."""
+    if len(legs) == 0:
+        return np.full(len(points), np.inf)
+    a, d = legs[:, 0], legs[:, 1] - legs[:, 0]
+    t = np.clip(((points[:, None] - a[None]) * d[None]).sum(-1) / np.maximum((d * d).sum(-1), 1e-12)[None], 0, 1)
+    return np.linalg.norm(points[:, None] - (a[None] + t[..., None] * d[None]), axis=2).min(axis=1)
+
+
+def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, xy: np.ndarray, headings: np.ndarray, active: np.ndarray, auvs: np.ndarray, ahead: np.ndarray | None = None) -> np.ndarray:
     """(N, 2) where the re-acquisition phase sends each AUV of `auvs` (the others: where they are):
     the nearest cell its own map `P` holds undecided (the team map's when its own is decided), each
     AUV in turn claiming a sensing radius around its goal for itself; with nothing open, a metre
     ahead. With planners.lawnmower_holes_first, once every working AUV is in this phase, the
-    cells no working map has decided go first, each to the nearest AUV. With
+    cells no working map has decided go first, each to the nearest AUV; with
+    planners.lawnmower_holes_early too, while lanes are still flown (`ahead`: the legs they have
+    left, legs_ahead), the holes farther than R_s from every such leg already do. With
     planners.lawnmower_gather meet, once every working AUV is in this phase, while the team map
     lacks more decisions that some map holds than a sensing disc has cells (sharing, not looking,
     is then what it needs) and the AUVs left (without a hole) are not one R_c network, those
@@ -102,6 +123,11 @@ def reacquisition_goals(scenario: Scenario, cell_xy: np.ndarray, P: np.ndarray, 
     every_lane_flown = len(auvs) == active.sum()
     if scenario.planners.lawnmower_holes_first and every_lane_flown:  # once every lane is flown (before, the lanes' own path holds most holes)
         auvs = _holes_first(scenario, cell_xy, undecided, xy, active, auvs, goals, claimed)
+    elif scenario.planners.lawnmower_holes_first and scenario.planners.lawnmower_holes_early and ahead is not None and len(auvs):  # lanes still flown: only the holes no leg ahead passes within R_s
+        holes = (undecided | ~active[:, None]).all(axis=0)
+        off = np.zeros_like(holes)
+        off[holes] = _segment_distance(cell_xy[holes], ahead) > scenario.team.sensing_radius
+        auvs = _holes_first(scenario, cell_xy, undecided, xy, active, auvs, goals, claimed, off)
     gather = scenario.planners.lawnmower_gather
     if gather in ("meet", "meet_owners") and every_lane_flown and len(auvs) and _unshared(scenario, undecided, team_open, active) and not _connected(xy, auvs, scenario.team.communication_radius):
         goals[auvs] = xy[auvs, :2].mean(axis=0)
@@ -154,12 +180,12 @@ def _connected(xy: np.ndarray, auvs: np.ndarray, radius: float) -> bool:
         reached = grown
 
 
-def _holes_first(scenario: Scenario, cell_xy: np.ndarray, undecided: np.ndarray, xy: np.ndarray, active: np.ndarray, auvs: np.ndarray, goals: np.ndarray, claimed: np.ndarray) -> np.ndarray:
+def _holes_first(scenario: Scenario, cell_xy: np.ndarray, undecided: np.ndarray, xy: np.ndarray, active: np.ndarray, auvs: np.ndarray, goals: np.ndarray, claimed: np.ndarray, holes: np.ndarray | None = None) -> np.ndarray:
     """planners.lawnmower_holes_first: the cells no working map has decided (holes: nobody has
     seen them well enough, so no sharing will decide them) each get the nearest AUV first, the
     closest (AUV, hole) pair at a time, each claiming R_s around its hole. Fills `goals` and
     `claimed` for those AUVs and returns the others, which go on to the nearest cell as before."""
-    holes = (undecided | ~active[:, None]).all(axis=0)
+    holes = (undecided | ~active[:, None]).all(axis=0) if holes is None else holes
     rest = [int(i) for i in auvs]
     while rest:  # a loop over AUVs (<= 32), one hole cluster each
         cells = np.flatnonzero(holes & ~claimed)

@@ -20,7 +20,7 @@ from acsla.belief import LogOddsCells, log_odds, scan_increments
 from acsla.fusion import TeamBelief, neighbours
 from acsla.grid import cells_clear_of
 from acsla.metrics import EpisodeMetrics, all_decided, team_map
-from acsla.lanes import reacquisition_goals, survey_guide
+from acsla.lanes import legs_ahead, reacquisition_goals, survey_guide
 from acsla.observation import ObservationBuilder, RouteView
 from acsla.scenario import Scenario, load_scenario
 from acsla.simulation import World
@@ -200,7 +200,9 @@ class CooperativeSearch(base.Task):
             endgame = self.world.active & (self.survey.laps > 0) & self.scenario.planners.lawnmower_reacquire
             real &= (self.world.active & ~endgame)[:, None]
             if o.route_endgame == "reacquire" and endgame.any():
-                goals = reacquisition_goals(self.scenario, self.world.sonar.cell_xy, self.P, positions, headings, self.world.active, np.flatnonzero(endgame))
+                still = np.flatnonzero(self.world.active & (self.survey.laps == 0))
+                ahead = legs_ahead(self.survey, positions, still) if still.size else None
+                goals = reacquisition_goals(self.scenario, self.world.sonar.cell_xy, self.P, positions, headings, self.world.active, np.flatnonzero(endgame), ahead)
                 vertices[endgame, 0] = xy[endgame]
                 vertices[endgame, 1:] = goals[endgame][:, None]
                 real[endgame, :2] = True

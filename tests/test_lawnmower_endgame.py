@@ -181,3 +181,31 @@ def test_owners_sends_the_auv_whose_map_keeps_a_cell_open_on_the_team_map(gather
     np.testing.assert_array_equal(before[0], cell_xy[near])  # without: the nearest open cell
     some = np.array([0, 1])  # AUV 2 still on its lanes
     np.testing.assert_array_equal(reacquisition_goals(owners, cell_xy, P, xy, headings, active, some), reacquisition_goals(holes, cell_xy, P, xy, headings, active, some))
+
+
+def test_holes_early_sends_an_auv_done_with_its_lanes_to_a_hole_no_lane_ahead_passes():
+    """planners.lawnmower_holes_early (with holes first): while lanes are still flown, a hole
+    farther than R_s from every leg still ahead goes to its nearest AUV whose lanes are flown; a
+    hole by a leg ahead waits for that lane, and without the field every hole waits."""
+    from acsla.autopilot import LineOfSight
+    from acsla.grid import cell_centres
+    from acsla.lanes import ROUTE_PLANNER_FIELDS, legs_ahead, reacquisition_goals
+
+    holes = load_scenario("paper", {"planners.lawnmower_holes_first": True})
+    early = load_scenario("paper", {"planners.lawnmower_holes_first": True, "planners.lawnmower_holes_early": True})
+    cell_xy = cell_centres(early.region)
+    P = np.full((3, len(cell_xy)), 0.001)
+    behind, by_lane = np.argmin(np.linalg.norm(cell_xy - [2.5, 2.5], axis=1)), np.argmin(np.linalg.norm(cell_xy - [20.5, 20.5], axis=1))
+    P[:, [behind, by_lane]] = 0.5  # two holes, open on every map
+    xy = np.array([[12.0, 12.0, -2.0], [5.0, 20.0, -2.0], [20.0, 5.0, -2.0]])
+    guide = LineOfSight([np.array([[0.0, 0.0]]), np.array([[0.0, 0.0]]), np.array([[20.0, 5.0], [20.0, 22.0]])], 2.0, 1.0)
+    guide.index[2] = 1  # AUV 2 flies north up x = 20 m, past the second hole
+    ahead = legs_ahead(guide, xy, np.array([2]))
+    np.testing.assert_allclose(ahead, [[[20.0, 5.0], [20.0, 22.0]]])
+    headings, active, done = np.zeros(3), np.ones(3, dtype=bool), np.array([0, 1])
+    goals = reacquisition_goals(early, cell_xy, P, xy, headings, active, done, ahead)
+    np.testing.assert_array_equal(goals[0], cell_xy[behind])  # the hole behind the lanes, now
+    waiting = reacquisition_goals(holes, cell_xy, P, xy, headings, active, done, ahead)
+    np.testing.assert_array_equal(waiting[0], cell_xy[by_lane])  # without: AUV 0's nearest open cell
+    np.testing.assert_array_equal(reacquisition_goals(early, cell_xy, P, xy, headings, active, done), waiting)  # no legs given: as before
+    assert "lawnmower_holes_early" in ROUTE_PLANNER_FIELDS and "lawnmower_holes_early" in OWN_FIELDS["lawnmower"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acsla.lanes import reacquisition_goals, survey_guide
+from acsla.lanes import legs_ahead, reacquisition_goals, survey_guide
 from acsla.policies.base import steer, towards
 from acsla.policies.greedy import GreedyInformation
 from acsla.policies.lookahead import LookaheadPlanner
@@ -43,4 +43,6 @@ class Lawnmower:
     def _reacquire(self, view: TeamView, auvs: np.ndarray) -> np.ndarray:
         """Headings over the nearest undecided cell of each AUV's own map (the team map's when
         its own is decided), each AUV claiming a sensing radius around its goal for itself."""
-        return towards(view, reacquisition_goals(self.scenario, self.cell_xy, view.P, view.positions, view.headings, view.active, auvs))
+        still = np.flatnonzero((self.guide.laps == 0) & view.active)
+        ahead = legs_ahead(self.guide, view.positions, still) if still.size else None
+        return towards(view, reacquisition_goals(self.scenario, self.cell_xy, view.P, view.positions, view.headings, view.active, auvs, ahead))
