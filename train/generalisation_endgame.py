@@ -31,6 +31,7 @@ VARIANTS = {
     "meet": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "meet"},
     "owners": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "owners"},
     "meet_owners": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_gather": "meet_owners"},
+    "early_only": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_holes_early": "true"},
     "early": {"planners.lawnmower_holes_first": "true", "planners.lawnmower_holes_early": "true", "planners.lawnmower_gather": "meet_owners"},
 }
 ENDGAMES = tuple(VARIANTS)
