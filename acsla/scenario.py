@@ -423,6 +423,8 @@ class Planners:
             raise ConfigError(f"{prefix}.lawnmower_switch", f"must be one of {', '.join(ROUTE_SWITCHES)}, got {self.lawnmower_switch!r}")
         if self.lawnmower_endgame not in LANE_ENDGAMES:
             raise ConfigError(f"{prefix}.lawnmower_endgame", f"must be one of {', '.join(LANE_ENDGAMES)}, got {self.lawnmower_endgame!r}")
+        if self.lawnmower_holes_early and not self.lawnmower_holes_first:
+            raise ConfigError(f"{prefix}.lawnmower_holes_early", "needs lawnmower_holes_first (it sends the holes early, which only holes first sends at all)")
         if self.lawnmower_gather not in LANE_GATHERS:
             raise ConfigError(f"{prefix}.lawnmower_gather", f"must be one of {', '.join(LANE_GATHERS)}, got {self.lawnmower_gather!r}")
         if self.lane_split not in LANE_SPLITS:

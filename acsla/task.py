@@ -201,7 +201,7 @@ class CooperativeSearch(base.Task):
             real &= (self.world.active & ~endgame)[:, None]
             if o.route_endgame == "reacquire" and endgame.any():
                 still = np.flatnonzero(self.world.active & (self.survey.laps == 0))
-                ahead = legs_ahead(self.survey, positions, still) if still.size else None
+                ahead = legs_ahead(self.survey, positions, still) if still.size and self.scenario.planners.lawnmower_holes_early else None
                 goals = reacquisition_goals(self.scenario, self.world.sonar.cell_xy, self.P, positions, headings, self.world.active, np.flatnonzero(endgame), ahead)
                 vertices[endgame, 0] = xy[endgame]
                 vertices[endgame, 1:] = goals[endgame][:, None]

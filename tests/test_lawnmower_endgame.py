@@ -117,6 +117,11 @@ def test_an_unknown_gather_is_refused_naming_the_field():
         load_scenario("paper", {"planners.lawnmower_gather": "rendezvous"})
 
 
+def test_holes_early_without_holes_first_is_refused_naming_the_field():
+    with pytest.raises(ConfigError, match=r"^planners\.lawnmower_holes_early: needs lawnmower_holes_first"):
+        load_scenario("paper", {"planners.lawnmower_holes_early": True})
+
+
 def test_meet_sends_the_team_to_its_centroid_while_its_maps_are_apart():
     """planners.lawnmower_gather meet: once every lane is flown, while more cells are open on the
     team map but decided on some map than a sensing disc holds, and the AUVs without a hole are

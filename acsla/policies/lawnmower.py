@@ -44,5 +44,5 @@ class Lawnmower:
         """Headings over the nearest undecided cell of each AUV's own map (the team map's when
         its own is decided), each AUV claiming a sensing radius around its goal for itself."""
         still = np.flatnonzero((self.guide.laps == 0) & view.active)
-        ahead = legs_ahead(self.guide, view.positions, still) if still.size else None
+        ahead = legs_ahead(self.guide, view.positions, still) if still.size and self.scenario.planners.lawnmower_holes_early else None
         return towards(view, reacquisition_goals(self.scenario, self.cell_xy, view.P, view.positions, view.headings, view.active, auvs, ahead))
