@@ -25,28 +25,26 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import ConfigError, to_dict
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_learner, noise_at
 from acsla.learning.checkpoint import CheckpointError
 from acsla.learning.guard import TrainingDiverged, diverged
-from acsla.learning.nstep import NStepWindow
+from acsla.learning.mixture import Mixture
 from acsla.learning.networks import TeamActor
-from acsla.learning.sasf import IndependentActors, SASFActors, agent_observations, agent_transitions, training_agents
-from acsla.learning.teacher import Labeller, cloning_error, pretrain
-from acsla.torchrl_env import collection, make_torchrl_env
+from acsla.learning.sasf import IndependentActors, SASFActors, agent_observations, agent_transitions
+from acsla.learning.teacher import cloning_error, pretrain
 
 
 def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="continuous", processes=cfg.env.processes, **collection(cfg.collector), **cfg.env.overrides)
-    with env:  # ends the env's worker processes (env.processes > 1) however the run ends
-        return train(cfg, env, resume, progress)
+    with Mixture(cfg, actions="continuous") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
+        return train(cfg, envs, resume, progress)
 
 
-def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
-    """The run itself, on the batched env `main` made."""
+def train(cfg: DDPGConfig, envs: Mixture, resume: bool, progress: bool) -> Path:
+    """The run itself, on the batched env of each variant (env.variants) `main` made."""
     checkpoint = Path(cfg.run.out) / "checkpoint.pt"
 
     # --- networks, loss, replay ------------------------------------------------------------------
@@ -54,21 +52,20 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
     # learners: one per AUV, each with its own replay of its own transitions (a 1/N share of
     # ddpg.buffer and of the demonstrations: as many env steps as SASF's under train_on: team).
     # Each waits for ddpg.warmup transitions of its own before its first update.
-    shapes = input_shapes(env)
+    shapes = envs.shapes
     independent = cfg.sasf.learners == "independent"
-    count = env.num_auvs if independent else 1
+    count = envs.first.num_auvs if independent else 1
     if cfg.ddpg.buffer // count < cfg.ddpg.warmup:
         raise ConfigError("ddpg.warmup", f"must be at most each independent learner's share of ddpg.buffer ({cfg.ddpg.buffer} // {count} AUVs = {cfg.ddpg.buffer // count}), got {cfg.ddpg.warmup}")
     teacher = cfg.teacher
     learners = [make_learner(shapes, cfg.net, cfg.ddpg, teacher, max_abs_q=cfg.run.max_abs_q) for _ in range(count)]
-    trainers = [[i] for i in range(count)] if independent else [training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)]
     actor = TeamActor([u.actor for u in learners]) if independent else learners[0].actor  # what flies the team (and is saved)
     actors = IndependentActors(actor) if independent else SASFActors(actor, cfg.sasf.learner)
     experiences = [Experience(cfg.seed + 3 * j, cfg.ddpg.buffer // count, cfg.ddpg.batch, None if independent else actors,
-                              demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs) // count) for j in range(count)]
+                              demonstrations=envs.demonstrations_capacity(teacher) // count) for j in range(count)]
     acting = experiences[0].generator
-    evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
-    max_turn = env.scenario.team.max_turn
+    evaluation, best = PeriodicEvaluation(envs.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
+    max_turn = envs.scenario.team.max_turn
     step = updates = 0
 
     def policy_state() -> dict:
@@ -122,30 +119,31 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain(env, teacher, demos, [lambda batch, shown, j=j: update(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
-                 cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma, cfg.seed, logger, measure=lambda: {"cloning_error": imitation()}, progress=progress)
+        pretrain([(m.env, cfg.seed + m.seed) for m in envs.members], teacher, demos, [lambda batch, shown, j=j: update(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
+                 cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma, logger, measure=lambda: {"cloning_error": imitation()}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)
-    labeller = Labeller(teacher.policy, env) if teacher.dagger else None
-    td = restart_envs(env, cfg.seed + step, labeller)
+    envs.prepare(count, cfg.ddpg.n_step, cfg.ddpg.gamma, teacher.policy if teacher.dagger else None)
+    envs.restart(cfg.seed + step)
+    replays = [e.replay for e in experiences]
 
-    # --- training loop (SASF, or independent learners) ------------------------------------------
-    windows = [NStepWindow(cfg.ddpg.n_step, cfg.ddpg.gamma) for _ in range(count)]
+    # --- training loop (SASF, or independent learners); env step k steps variant k mod V --------
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="ddpg", unit="step", disable=not progress)
     window = MetricsWindow(logger, cfg.sasf.learner)  # its reward terms: AUV sasf.learner's (independent learners too)
     while step < cfg.run.total_steps:
         sigma = noise_at(step, cfg.ddpg)
-        action = actors.act_continuous(agent_observations(td), sigma, cfg.sasf.others_noise, acting)
-        td.set(("agents", "action"), action)
-        if labeller is not None:
-            window.add("teacher/gap_online", np.degrees(max_turn * float((labeller.label(td) - action).abs().mean())))
-        stepped, td = env.step_and_maybe_reset(td)
-        if labeller is not None:
-            labeller.stepped(stepped)
-        for nstep, e, agents in zip(windows, experiences, trainers):
+        m = envs.at(step)
+        action = actors.act_continuous(agent_observations(m.td), sigma, cfg.sasf.others_noise, acting)
+        m.td.set(("agents", "action"), action)
+        if m.labeller is not None:
+            window.add("teacher/gap_online", np.degrees(max_turn * float((m.labeller.label(m.td) - action).abs().mean())))
+        stepped, m.td = m.env.step_and_maybe_reset(m.td)
+        if m.labeller is not None:
+            m.labeller.stepped(stepped)
+        for nstep, replay, agents in zip(m.windows, replays, m.trainers):
             ready = nstep.push(agent_transitions(stepped, agents))
             if ready is not None:
-                e.replay.extend(ready)
+                replay.extend(ready)
         step += 1
 
         if len(experiences[0].replay) >= cfg.ddpg.warmup:
@@ -159,7 +157,7 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         if not independent and step % cfg.sasf.sync_every == 0:
             actors.sync()
 
-        window.add_step(stepped, env)
+        window.add_step(stepped, m.env)
         if step % cfg.run.log_every == 0:
             syncs = {} if independent else {"syncs": actors.syncs}
             figures = window.flush(step, noise=sigma, updates=updates, replay=sum(len(e.replay) for e in experiences), **syncs)
@@ -167,10 +165,9 @@ def train(cfg: DDPGConfig, env, resume: bool, progress: bool) -> Path:
         if step % cfg.run.eval_every == 0:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
-            for nstep, e in zip(windows, experiences):
-                nstep.flush_into(e.replay)  # the episodes restart below: cut the pending windows there
+            envs.flush_into(replays)  # the episodes restart below: cut the pending windows there
             save_training(checkpoint, training_state(), cfg.run)
-            td = restart_envs(env, cfg.seed + step, labeller)
+            envs.restart(cfg.seed + step)
         bar.update(1)
     bar.close()
     return checkpoint

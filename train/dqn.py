@@ -23,45 +23,42 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, input_shapes, make_logger, restart_envs, resumable_state, save_training
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
 from acsla.learning.guard import TrainingDiverged, diverged
-from acsla.learning.nstep import NStepWindow
-from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions, training_agents
-from acsla.learning.teacher import Labeller, agreement, pretrain
-from acsla.torchrl_env import collection, make_torchrl_env
+from acsla.learning.mixture import Mixture
+from acsla.learning.sasf import SASFActors, agent_observations, agent_transitions
+from acsla.learning.teacher import agreement, pretrain
 
 
 def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    env = make_torchrl_env(cfg.env.scenario, num_envs=cfg.env.num_envs, seed=cfg.seed, actions="discrete", num_actions=cfg.env.num_actions, processes=cfg.env.processes, **collection(cfg.collector), **cfg.env.overrides)
-    with env:  # ends the env's worker processes (env.processes > 1) however the run ends
-        return train(cfg, env, resume, progress)
+    with Mixture(cfg, actions="discrete") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
+        return train(cfg, envs, resume, progress)
 
 
-def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
-    """The run itself, on the batched env `main` made."""
+def train(cfg: DQNConfig, envs: Mixture, resume: bool, progress: bool) -> Path:
+    """The run itself, on the batched env of each variant (env.variants) `main` made."""
     checkpoint = Path(cfg.run.out) / "checkpoint.pt"
 
     # --- networks, loss, replay ------------------------------------------------------------------
-    shapes = input_shapes(env)
+    shapes, turns = envs.shapes, envs.first.turns
     qnet = make_qnet(shapes, cfg.env.num_actions, cfg.net)
-    trainers = training_agents(cfg.sasf.train_on, cfg.sasf.learner, env.num_auvs)
     actors = SASFActors(qnet, cfg.sasf.learner)
     loss, target = make_loss(qnet, cfg.env.num_actions, cfg.dqn)
     optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.dqn.lr)
     teacher = cfg.teacher
     gradient_step = GradientStep(loss, target, optimizer, qnet, teacher, max_abs_q=cfg.run.max_abs_q)
-    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=teacher.capacity(env.batch_size[0], env.num_auvs))
+    experience = Experience(cfg.seed, cfg.dqn.buffer, cfg.dqn.batch, actors, demonstrations=envs.demonstrations_capacity(teacher))
     replay, demos = experience.replay, experience.demonstrations
-    evaluation, best = PeriodicEvaluation(env.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
+    evaluation, best = PeriodicEvaluation(envs.scenario, cfg.run, cfg.seed), BestPolicy(cfg.run)
     step = updates = 0
 
     def policy_state() -> dict:
         """The entries a trained policy needs: what best.pt and `acsla export` keep."""
-        return {"algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates, "qnet": qnet.state_dict(), "turns": torch.as_tensor(env.turns), **shapes.to_dict()}
+        return {"algorithm": "dqn", "config": to_dict(cfg), "step": step, "updates": updates, "qnet": qnet.state_dict(), "turns": torch.as_tensor(turns), **shapes.to_dict()}
 
     def training_state() -> dict:
         return {**policy_state(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(), "target_counter": target.counter, **experience.state_dict(), **best.state_dict()}
@@ -88,34 +85,34 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
 
     def evaluate(at: int) -> None:
         """The periodic comparison with the baselines; best.pt keeps the best policy so far."""
-        evaluate_and_log(evaluation, best, logger, DQNPolicy(qnet, env.turns), policy_state(), at)
+        evaluate_and_log(evaluation, best, logger, DQNPolicy(qnet, turns), policy_state(), at)
         if demos is not None:
             logger.log_scalar("teacher/agreement", agreement(qnet, demos), step=at)
         qnet.train()
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain(env, teacher, [demos], [update], [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, cfg.seed, logger,
+        pretrain([(m.env, cfg.seed + m.seed) for m in envs.members], teacher, [demos], [update], [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, logger,
                  measure=lambda: {"agreement": agreement(qnet, demos)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)
-    labeller = Labeller(teacher.policy, env) if teacher.dagger else None
-    td = restart_envs(env, cfg.seed + step, labeller)
+    envs.prepare(1, cfg.dqn.n_step, cfg.dqn.gamma, teacher.policy if teacher.dagger else None)
+    envs.restart(cfg.seed + step)
 
-    # --- SASF training loop ----------------------------------------------------------------------
-    nstep = NStepWindow(cfg.dqn.n_step, cfg.dqn.gamma)
+    # --- SASF training loop; env step k steps variant k mod V -------------------------------------
     bar = tqdm(total=cfg.run.total_steps, initial=step, desc="dqn", unit="step", disable=not progress)
     window = MetricsWindow(logger, cfg.sasf.learner)
     while step < cfg.run.total_steps:
         epsilon = epsilon_at(step, cfg.dqn)
-        action = actors.act_discrete(agent_observations(td), epsilon, cfg.sasf.others_epsilon, experience.generator)
-        td.set(("agents", "action"), action)
-        if labeller is not None:
-            window.add("teacher/agreement_online", (labeller.label(td) == action).float().mean())
-        stepped, td = env.step_and_maybe_reset(td)
-        if labeller is not None:
-            labeller.stepped(stepped)
-        ready = nstep.push(agent_transitions(stepped, trainers))
+        m = envs.at(step)
+        action = actors.act_discrete(agent_observations(m.td), epsilon, cfg.sasf.others_epsilon, experience.generator)
+        m.td.set(("agents", "action"), action)
+        if m.labeller is not None:
+            window.add("teacher/agreement_online", (m.labeller.label(m.td) == action).float().mean())
+        stepped, m.td = m.env.step_and_maybe_reset(m.td)
+        if m.labeller is not None:
+            m.labeller.stepped(stepped)
+        ready = m.windows[0].push(agent_transitions(stepped, m.trainers[0]))
         if ready is not None:
             replay.extend(ready)
         step += 1
@@ -128,16 +125,16 @@ def train(cfg: DQNConfig, env, resume: bool, progress: bool) -> Path:
         if step % cfg.sasf.sync_every == 0:
             actors.sync()
 
-        window.add_step(stepped, env)
+        window.add_step(stepped, m.env)
         if step % cfg.run.log_every == 0:
             figures = window.flush(step, epsilon=epsilon, updates=updates, syncs=actors.syncs, replay=len(replay))
             bar.set_postfix(loss=f"{figures.get('loss', float('nan')):.3g}", eps=f"{epsilon:.2f}", H=f"{figures['team_entropy']:.0f}")
         if step % cfg.run.eval_every == 0:
             evaluate(step)
         if step % cfg.run.checkpoint_every == 0 or step == cfg.run.total_steps:
-            nstep.flush_into(replay)  # the episodes restart below: cut the pending windows there
+            envs.flush_into([replay])  # the episodes restart below: cut the pending windows there
             save_training(checkpoint, training_state(), cfg.run)
-            td = restart_envs(env, cfg.seed + step, labeller)
+            envs.restart(cfg.seed + step)
         bar.update(1)
     bar.close()
     return checkpoint

@@ -21,6 +21,10 @@ class EnvConfig:
     num_envs: int = 4  # scenarios batched in one TorchRL env
     num_actions: int = 7  # DQN: heading changes evenly spaced over [-θ_max, θ_max]
     processes: int = 1  # processes stepping the batched scenarios: this one and processes - 1 workers (acsla/env_workers.py)
+    # Beyond the paper: scenario variants trained on at once (acsla/learning/mixture.py), each a
+    # mapping of scenario fields on top of `overrides`, e.g. [{"team.num_auvs": 2}, {"team.num_auvs": 6}]:
+    # one batched env of num_envs scenarios per variant, stepped in turn, one replay. [] = the scenario alone.
+    variants: list[dict[str, Any]] = field(default_factory=list)
     # Removed fields and what replaced them (config.build refuses them with this advice).
     RETIRED: ClassVar[dict[str, str]] = {"threads": "use env.processes (threads could not overlap the Python between MuJoCo's calls; processes = this process and processes - 1 workers)"}
 
@@ -29,6 +33,12 @@ class EnvConfig:
             raise ConfigError(f"{prefix}.num_envs" if self.num_envs < 1 else f"{prefix}.num_actions", "num_envs must be >= 1 and num_actions >= 2")
         if not 1 <= self.processes <= self.num_envs:
             raise ConfigError(f"{prefix}.processes", f"must be between 1 and num_envs ({self.num_envs}): each process steps at least one scenario, got {self.processes}")
+        for v, variant in enumerate(self.variants):
+            if not isinstance(variant, dict) or not variant:
+                raise ConfigError(f"{prefix}.variants", f"each variant must be a non-empty mapping of scenario fields, got {variant!r} at index {v}")
+            shown = sorted(k for k in variant if str(k).startswith("observation."))
+            if shown:
+                raise ConfigError(f"{prefix}.variants", f"variant {v} sets {shown[0]}: observation fields belong in env.overrides (one policy sees one kind of observation)")
 
 
 @dataclass(frozen=True)
@@ -281,6 +291,8 @@ class DDPGConfig:
 
     def check(self, prefix: str) -> None:
         check_collection(self.env, self.collector)
+        if self.env.variants and self.sasf.learners == "independent":
+            raise ConfigError("env.variants", "independent learners (sasf.learners: independent) keep one network per AUV: they train on one team, without variants")
 
 
 def load_config(cls: type, path: str | Path, assignments: dict[str, Any] | None = None):

@@ -11,7 +11,7 @@ included. Rewards stay the environment's own; the teacher's actions are data and
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -84,18 +84,24 @@ def demonstrate(env, teacher: Teacher, steps: int, n_step: int, gamma: float, se
     return torch.cat(parts), times
 
 
-def pretrain(env, settings, demonstrations: list, updates: list[Callable], optimizers: list, batch: int, n_step: int, gamma: float, seed: int, logger,
+def pretrain(sources: list[tuple[Any, int]], settings, demonstrations: list, updates: list[Callable], optimizers: list, batch: int, n_step: int, gamma: float, logger,
              measure: Callable[[], dict[str, float]] = dict, progress: bool = False) -> None:
-    """The teacher phase before RL: `settings.steps` of demonstrations into the `demonstrations`
+    """The teacher phase before RL: `settings.steps` of demonstrations on each (env, seed) of
+    `sources` (the variants of env.variants, or the scenario alone) into the `demonstrations`
     buffers, then `settings.pretrain_updates` calls of each `updates[j](None, shown)` on shown
     rows of its buffer, at Adam's learning rate `settings.lr` (the optimisers get their own rates
     back afterwards). One buffer holds every AUV's transitions (SASF); one per AUV (independent
-    learners) holds that AUV's alone. `measure`'s figures (how well the networks imitate) are
-    logged as teacher/<name>_before, ahead of the updates."""
-    shown, lengths = demonstrate(env, Teacher(settings.policy, env, seed), settings.steps, n_step, gamma, seed, progress)
-    for agent, buffer in enumerate(demonstrations):  # rows are scenario-major: AUV i's every N-th
-        buffer.extend(shown[agent::len(demonstrations)] if len(demonstrations) > 1 else shown)
-    del shown  # the buffers hold their own copies
+    learners, one source) holds that AUV's alone. `measure`'s figures (how well the networks
+    imitate) are logged as teacher/<name>_before, ahead of the updates."""
+    if len(demonstrations) > 1 and len(sources) > 1:
+        raise ValueError("pretrain: one buffer per AUV (independent learners) needs a single source env")
+    lengths = []
+    for env, seed in sources:
+        shown, times = demonstrate(env, Teacher(settings.policy, env, seed), settings.steps, n_step, gamma, seed, progress)
+        lengths += times
+        for agent, buffer in enumerate(demonstrations):  # rows are scenario-major: AUV i's every N-th
+            buffer.extend(shown[agent::len(demonstrations)] if len(demonstrations) > 1 else shown)
+        del shown  # the buffers hold their own copies
     logger.log_scalar("teacher/episodes", len(lengths), step=0)
     logger.log_scalar("teacher/search_time", float(np.mean(lengths)) if lengths else float("nan"), step=0)
     for name, value in measure().items():
