@@ -62,7 +62,7 @@ def test_variants_step_in_turn_and_fly_other_targets():
             envs.restart(0)
             assert [m.env.num_auvs for m in envs.members] == [2, 3]
             assert [m.trainers for m in envs.members] == [[[0, 1]], [[0, 1, 2]]]
-            assert [m.seed for m in envs.members] == [0, stride]
+            assert [m.seed_offset for m in envs.members] == [0, stride]
             assert envs.at(0) is envs.members[0] and envs.at(1) is envs.members[1] and envs.at(42) is envs.members[0]
             return [sorted(np.asarray(m.env.tasks[0].world.target_cells).ravel().tolist()) for m in envs.members]
 

@@ -14,7 +14,9 @@ demonstrations come first, as in train/dqn.py: the critic learns their values wh
 clones the planner's turns (squared gap, weight `teacher.weight`), then RL keeps the cloning term
 on `teacher.batch` demonstrations per update, and with `teacher.dagger` on every replayed state.
 `ddpg.actor_delay` and `ddpg.actor_every` (beyond the paper) hold the actor while the critic
-learns: for the first RL steps, then on all but every k-th update.
+learns: for the first RL steps, then on all but every k-th update. With `env.variants` (beyond
+the paper; acsla/learning/mixture.py) one network trains on several scenario variants at once,
+e.g. team sizes: one batched env each, stepped in turn into the one replay.
 """
 from __future__ import annotations
 
@@ -119,7 +121,7 @@ def train(cfg: DDPGConfig, envs: Mixture, resume: bool, progress: bool) -> Path:
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain([(m.env, cfg.seed + m.seed) for m in envs.members], teacher, demos, [lambda batch, shown, j=j: update(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
+        pretrain([(m.env, cfg.seed + m.seed_offset) for m in envs.members], teacher, demos, [lambda batch, shown, j=j: update(j, batch, shown)["loss"] for j in range(count)], [o for u in learners for o in (u.actor_opt, u.critic_opt)],
                  cfg.ddpg.batch, cfg.ddpg.n_step, cfg.ddpg.gamma, logger, measure=lambda: {"cloning_error": imitation()}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)

@@ -14,6 +14,8 @@ With `teacher.policy` set (beyond the paper; acsla/learning/teacher.py), a basel
 every RL update then mixes `teacher.batch` of them into its batch; with `teacher.dagger` the
 baseline also labels every state the team visits, and the supervised term covers the replay too.
 The run checkpoints once the pretraining ends, so a resume never repeats it.
+With `env.variants` (beyond the paper; acsla/learning/mixture.py) one network trains on several
+scenario variants at once, e.g. team sizes: one batched env each, stepped in turn into the one replay.
 """
 from __future__ import annotations
 
@@ -92,7 +94,7 @@ def train(cfg: DQNConfig, envs: Mixture, resume: bool, progress: bool) -> Path:
 
     # --- demonstrations and pretraining (teacher.policy; skipped on resume) ---------------------
     if teacher.enabled and not resume:
-        pretrain([(m.env, cfg.seed + m.seed) for m in envs.members], teacher, [demos], [update], [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, logger,
+        pretrain([(m.env, cfg.seed + m.seed_offset) for m in envs.members], teacher, [demos], [update], [optimizer], cfg.dqn.batch, cfg.dqn.n_step, cfg.dqn.gamma, logger,
                  measure=lambda: {"agreement": agreement(qnet, demos)}, progress=progress)
         evaluate(0)  # the imitation alone, before any RL step
         save_training(checkpoint, training_state(), cfg.run)

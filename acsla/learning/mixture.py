@@ -33,7 +33,7 @@ class Member:
     TensorDict, the n-step window of each learner, and the DAgger labeller."""
 
     env: Any
-    seed: int  # the variant's seed offset added to every seed it is given
+    seed_offset: int  # added to every seed the variant is given (v x VARIANT_SEED_STRIDE)
     trainers: list[list[int]]  # per learner: whose transitions fill its replay
     windows: list[NStepWindow]
     labeller: Labeller | None = None
@@ -41,7 +41,7 @@ class Member:
 
     def restart(self, seed: int) -> None:
         """Every scenario of this variant starts a new episode from seeds named by `seed`."""
-        self.td = restart_envs(self.env, self.seed + seed, self.labeller)
+        self.td = restart_envs(self.env, self.seed_offset + seed, self.labeller)
 
     def flush_into(self, replays: list) -> None:
         """Cut the pending n-step windows into the replays (before the episodes restart)."""
