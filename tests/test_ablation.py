@@ -84,3 +84,36 @@ def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, ca
     assert SCRIPT["main"](["--grid", str(grid), "--out", str(tmp_path / "out"), "--variants", "uncertainty"]) == 2
     assert capsys.readouterr().err.strip() == "acsla: error: --variants: must include the grid's first variant, 'full' (the full reward): every row is paired with it"
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in paths.TRAIN.glob("ablation*_grid.yaml")))
+def test_every_shipped_ablation_grid_builds_cells_that_fly_one_scenario(name):
+    """The grids in train/ pass the ablation's own check and build their cells (each training
+    config validated); every cell flies the full reward's scenario but for its reward weights."""
+    from acsla import sweep
+    from acsla.config import read_yaml
+
+    path = paths.TRAIN / name
+    data = read_yaml(path, what="--grid")
+    SCRIPT["check_grid"](data)
+    cells = sweep.grid_from(data, path).cells
+    assert [c.axes["reward"] for c in cells][0] == next(iter(data["axes"]["reward"]))
+    def without_reward(scenario):
+        return {k: v for k, v in scenario.items() if k != "reward"}
+    assert all(without_reward(c.job.scenario) == without_reward(cells[0].job.scenario) for c in cells)
+
+
+def test_the_team_ablation_pairs_independent_learners_with_sasf_on_one_team_and_its_demonstration_budget():
+    """train/ablation_route_teams_grid.yaml: independent learners fly one team size, so they and
+    their SASF pair train on the first variant alone, with as many demonstration env steps as the
+    six variants give the other cells."""
+    from acsla import sweep
+    from acsla.config import read_yaml
+
+    path = paths.TRAIN / "ablation_route_teams_grid.yaml"
+    cells = {c.axes["reward"]: c.job.train["config"] for c in sweep.grid_from(read_yaml(path, what="--grid"), path).cells}
+    full, one, independent = cells["full"], cells["one_team"], cells["independent"]
+    assert len(full["env"]["variants"]) == 6 and one["env"]["variants"] == independent["env"]["variants"] == []
+    assert one["teacher"]["steps"] == independent["teacher"]["steps"] == full["teacher"]["steps"] * len(full["env"]["variants"])
+    assert (one["sasf"]["learners"], independent["sasf"]["learners"]) == ("shared", "independent")
+    assert full["env"]["variants"][0] == {"team.num_auvs": 4}  # the evaluation's team, the one the pair trains on

@@ -9,6 +9,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from acsla import paths
 from acsla.cli import main
 from acsla.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from acsla.learning.common import load_policy
@@ -704,3 +705,16 @@ def test_resuming_under_a_config_that_trains_otherwise_gives_one_line(tmp_path, 
     shutil.copytree(twenty_steps, tmp_path, dirs_exist_ok=True)
     with pytest.raises(CheckpointError, match=rf"^checkpoint \S+: trained under another config \({re.escape(differ)} differ\); resume with the run's own config"):
         train(config(tmp_path, **{"run.total_steps": 40, **changes}), resume=True)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in paths.TRAIN.glob("d*.yaml")))
+def test_every_shipped_training_config_and_its_scenarios_load(name):
+    """Each train/dqn*.yaml and ddpg*.yaml is a valid config, and its scenario with its overrides
+    and each of its variants (env.variants) is a valid scenario: a broken shipped recipe fails here,
+    not after its demonstrations."""
+    from acsla.learning.config import DDPGConfig, DQNConfig, load_config
+    from acsla.scenario import load_scenario
+
+    cfg = load_config(DDPGConfig if name.startswith("ddpg") else DQNConfig, paths.TRAIN / name)
+    for extra in cfg.env.variants or [{}]:
+        load_scenario(cfg.env.scenario, {**cfg.env.overrides, **extra})
