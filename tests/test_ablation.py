@@ -97,9 +97,11 @@ def test_every_shipped_ablation_grid_builds_cells_that_fly_one_scenario(name):
     data = read_yaml(path, what="--grid")
     SCRIPT["check_grid"](data)
     cells = sweep.grid_from(data, path).cells
-    assert [c.axes["reward"] for c in cells][0] == next(iter(data["axes"]["reward"]))
+    assert cells[0].axes["reward"] == next(iter(data["axes"]["reward"]))
+
     def without_reward(scenario):
         return {k: v for k, v in scenario.items() if k != "reward"}
+
     assert all(without_reward(c.job.scenario) == without_reward(cells[0].job.scenario) for c in cells)
 
 
