@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 
 from acsla.config import ConfigError, parse_assignment
+from acsla.learning.config import SMALLER_MAPS
 
 EXIT_USAGE = 2
 
@@ -130,10 +131,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     from acsla.learning.checkpoint import CheckpointError, export_policy
 
     try:
-        out = export_policy(args.checkpoint, args.out)
+        out = export_policy(args.checkpoint, args.out, {"smaller_map": args.smaller_map} if args.smaller_map else None)
     except CheckpointError as err:
         raise ConfigError("export", str(err)) from None
-    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB): the policy of {args.checkpoint}, without its replay buffer and optimisers")
+    reads = f", reading smaller regions by {args.smaller_map}" if args.smaller_map else ""
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB): the policy of {args.checkpoint}, without its replay buffer and optimisers{reads}")
     return 0
 
 
@@ -391,6 +393,7 @@ def make_parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="copy a training checkpoint's policy alone into a small file (for sharing, docs, evaluate and render)")
     export.add_argument("checkpoint", help="a training checkpoint, e.g. runs/dqn/checkpoint.pt")
     export.add_argument("out", help="the policy file to write (.pt)")
+    export.add_argument("--smaller-map", choices=SMALLER_MAPS, default=None, help="how the policy reads a region smaller than its training one: stretch (the default) or pad (docs/generalisation.md); the weights stay")
     export.set_defaults(func=cmd_export)
 
     soak = sub.add_parser("soak", help="fly many random scenarios and count MuJoCo warnings, NaN states, seabed contacts and boundary escapes (all must be 0)")

@@ -149,3 +149,54 @@ def test_version_1_checkpoints_load_as_pooled_networks(tmp_path):
         load_policy(tmp_path / "bad.pt")
     assert main(["train", "dqn", "net.pool=median", f"run.out={tmp_path / 'run'}", "--no-progress"]) == 2
 
+
+
+def test_a_padded_map_reads_as_the_corner_of_a_trained_region():
+    """net.smaller_map pad: a smaller map gives exactly the outputs of the same weights on the map
+    zero-filled to the trained shape (belief 0 = known empty, position 0 = no AUV); on the trained
+    and on larger shapes the padded network is the stretched one, bit for bit."""
+    torch.manual_seed(0)
+    stretch = Actor(TRAINED, NetConfig((4, 8, 8), (4,), 16, ego_channels=(4, 8)))
+    pad = Actor(TRAINED, NetConfig((4, 8, 8), (4,), 16, ego_channels=(4, 8), smaller_map="pad"))
+    pad.load_state_dict(stretch.state_dict())
+    with torch.no_grad():
+        for shape in ((25, 25), (40, 40), (25, 60)):
+            obs = observations((3,), shape, (16, 16), 25)
+            assert torch.equal(pad(**obs), stretch(**obs)), shape
+        for shape in ((20, 20), (12, 25), (20, 40)):  # (20, 40): padded rows, pooled columns
+            obs = observations((2, 3), shape, (16, 16), 25)
+            h, w = max(shape[0], 25), max(shape[1], 25)
+            filled = {**obs, **{k: torch.zeros(2, 3, h, w) for k in ("belief", "position")}}
+            for k in ("belief", "position"):
+                filled[k][..., : shape[0], : shape[1]] = obs[k]
+            assert torch.equal(pad(**obs), stretch(**filled)), shape
+            assert not torch.equal(pad(**obs), stretch(**obs)), shape
+
+
+def test_export_sets_how_a_policy_reads_smaller_regions(tmp_path, capsys):
+    """`acsla export --smaller-map pad` keeps the weights and the 25 m outputs, changes the 20 m
+    ones to the padded reading; a bad value or pad on a fixed-shape network is refused in one line."""
+    source = SHIPPED["acsla_ddpg_teacher"]
+    assert main(["export", str(source), str(tmp_path / "pad.pt"), "--smaller-map", "pad"]) == 0
+    assert "reading smaller regions by pad" in capsys.readouterr().out
+    state, original = load_checkpoint(tmp_path / "pad.pt"), load_checkpoint(source)
+    assert state["config"]["net"]["smaller_map"] == "pad" and "smaller_map" not in original["config"]["net"]
+    assert all(torch.equal(state["actor"][k], v) for k, v in original["actor"].items())
+    padded, stretched = load_policy(tmp_path / "pad.pt"), load_policy(source)
+    assert padded.actor.encoder.pad and not stretched.actor.encoder.pad
+    with torch.no_grad():
+        trained = observations((3,), (25, 25), (16, 16), 25)
+        assert torch.equal(padded.actor(**trained), stretched.actor(**trained))
+        small = observations((3,), (20, 20), (16, 16), 25)
+        assert not torch.equal(padded.actor(**small), stretched.actor(**small))
+    with pytest.raises(SystemExit) as exit_:
+        main(["export", str(source), str(tmp_path / "x.pt"), "--smaller-map", "crop"])
+    assert exit_.value.code == 2 and "invalid choice: 'crop'" in capsys.readouterr().err
+    fixed = {**original, "config": {**original["config"], "net": {**original["config"]["net"], "pool": "none"}}}
+    save_checkpoint(tmp_path / "fixed.pt", {k: v for k, v in fixed.items() if k not in ("format", "version")})
+    assert main(["export", str(tmp_path / "fixed.pt"), str(tmp_path / "y.pt"), "--smaller-map", "pad"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "net.smaller_map: pad needs a pooling network" in err, err
+    assert not (tmp_path / "x.pt").exists() and not (tmp_path / "y.pt").exists()
+    assert main(["train", "dqn", "net.smaller_map=crop", f"run.out={tmp_path / 'run'}", "--no-progress"]) == 2
+    assert "net.smaller_map: must be one of stretch, pad, got 'crop'" in capsys.readouterr().err

@@ -17,6 +17,7 @@ net:
   hidden: 256
   ego_channels: []       # beyond the paper: conv widths of an egocentric branch, e.g. [16, 32, 32]
   pool: average          # another region size: conv outputs pooled to the training shapes' sizes (average, max; none: fixed)
+  smaller_map: stretch   # a smaller region: stretch (pooled up to the trained size) or pad (zero-filled to the trained shape)
 ddpg:
   gamma: 0.99
   actor_lr: 2.5e-5

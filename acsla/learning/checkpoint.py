@@ -69,7 +69,19 @@ def policy_entries(state: dict[str, Any]) -> dict[str, Any]:
     return {k: state[k] for k in POLICY_KEYS if k in state}
 
 
-def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
-    """A small checkpoint holding only the trained policy; it loads wherever the full one does."""
-    save_checkpoint(out, policy_entries(load_checkpoint(checkpoint)))
+def export_policy(checkpoint: str | Path, out: str | Path, net: dict[str, Any] | None = None) -> Path:
+    """A small checkpoint holding only the trained policy; it loads wherever the full one does.
+    `net`: config.net fields to set (how the networks read other shapes; the weights stay)."""
+    entries = policy_entries(load_checkpoint(checkpoint))
+    if net:
+        from acsla.config import ConfigError, build
+        from acsla.learning.config import NetSettings
+
+        config = entries["config"]
+        entries["config"] = {**config, "net": {**config["net"], **net}}
+        try:
+            build(NetSettings, entries["config"]["net"], "net")
+        except ConfigError as err:
+            raise CheckpointError(f"checkpoint {checkpoint}: {err}") from None
+    save_checkpoint(out, entries)
     return Path(out)

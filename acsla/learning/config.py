@@ -12,6 +12,7 @@ TRAIN_ON = ("learner", "team")  # whose transitions fill the replay buffer (see 
 LEARNERS = ("shared", "independent")  # one policy for the team (SASF) or one per AUV (learning/sasf.py)
 TEACHER_LOSSES = ("margin", "cross_entropy")  # the supervised term on demonstrations (learning/teacher.py)
 POOLS = ("average", "max", "none")  # how the networks meet other input shapes (learning/networks.py)
+SMALLER_MAPS = ("stretch", "pad")  # how the map branch reads a region smaller than its training one
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,18 @@ class NetSettings:
     # Another region size than training's: each branch's conv output is pooled (average or max) to
     # the size the training shapes gave, the identity on those shapes; none: the shape is fixed.
     pool: str = "average"
+    # A region smaller than training's: stretch (its conv output is pooled up to the trained size,
+    # as `pool` says) or pad (the map sits in a corner of the trained shape, the rest known empty,
+    # so a cell keeps its trained scale). Regions as large or larger are pooled either way.
+    smaller_map: str = "stretch"
 
     def check(self, prefix: str) -> None:
         if self.pool not in POOLS:
             raise ConfigError(f"{prefix}.pool", f"must be one of {', '.join(POOLS)}, got {self.pool!r}")
+        if self.smaller_map not in SMALLER_MAPS:
+            raise ConfigError(f"{prefix}.smaller_map", f"must be one of {', '.join(SMALLER_MAPS)}, got {self.smaller_map!r}")
+        if self.smaller_map == "pad" and self.pool == "none":
+            raise ConfigError(f"{prefix}.smaller_map", "pad needs a pooling network (net.pool average or max): with none the input shape is fixed")
         if not self.map_channels or not self.coop_channels or min(self.map_channels + self.coop_channels) < 1:
             raise ConfigError(f"{prefix}.map_channels", "conv widths must be non-empty lists of positive integers")
         if self.ego_channels and min(self.ego_channels) < 1:

@@ -16,7 +16,7 @@ from acsla.learning.teacher import LastOutput, imitation_loss, joined, labelled_
 
 
 def net_config(net: NetSettings) -> NetConfig:
-    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden, tuple(net.ego_channels), net.pool)
+    return NetConfig(tuple(net.map_channels), tuple(net.coop_channels), net.hidden, tuple(net.ego_channels), net.pool, net.smaller_map)
 
 
 def make_qnet(shapes: InputShapes, num_actions: int, net: NetSettings) -> DuelingQNet:

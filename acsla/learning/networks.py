@@ -52,6 +52,9 @@ class NetConfig:
     # How a branch's conv output reaches the size its linear layer was built for when the input has
     # another shape (learning/config.py POOLS): adaptive average or max pooling, or none (fixed shape).
     pool: str = "average"
+    # A smaller global map than training's (learning/config.py SMALLER_MAPS): stretch its conv
+    # output up to the trained size by the pooling, or pad the map to the trained shape first.
+    smaller_map: str = "stretch"
 
 
 def conv_output_size(size: tuple[int, int], widths: tuple[int, ...]) -> tuple[int, int]:
@@ -75,6 +78,15 @@ class FixedSize(nn.Module):
         if tuple(x.shape[-2:]) == self.size:
             return x
         return F.adaptive_max_pool2d(x, self.size) if self.pool == "max" else F.adaptive_avg_pool2d(x, self.size)
+
+
+def pad_map(image: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    """`image` (..., H, W) with zeros appended after its last row and column up to `shape` where it
+    is smaller (itself where it is not): on the belief channel 0 is a cell known to hold no
+    target, on the position channel no AUV, so a smaller region reads as the corner of a trained
+    one whose rest is searched, each cell at the scale the network learnt."""
+    dy, dx = max(shape[0] - image.shape[-2], 0), max(shape[1] - image.shape[-1], 0)
+    return F.pad(image, (0, dx, 0, dy)) if dy or dx else image
 
 
 def _conv_stack(in_channels: int, widths: tuple[int, ...], shape: tuple[int, int], pool: str) -> nn.Sequential:
@@ -102,7 +114,7 @@ class StateEncoder(nn.Module):
 
     def __init__(self, shapes: InputShapes, cfg: NetConfig):
         super().__init__()
-        self.shapes, self.pool = shapes, cfg.pool
+        self.shapes, self.pool, self.pad = shapes, cfg.pool, cfg.smaller_map == "pad"
         self.map_branch = _conv_stack(2, cfg.map_channels, shapes.map, cfg.pool)
         self.coop_branch = _conv_stack(1, cfg.coop_channels, shapes.cooperation, cfg.pool)
         self.ego_branch = _conv_stack(shapes.ego[0], cfg.ego_channels, shapes.ego[1:], cfg.pool) if cfg.ego_channels else None
@@ -132,6 +144,8 @@ class StateEncoder(nn.Module):
         lead = belief.shape[:-2]
         if self.pool == "none":
             self.check(InputShapes(tuple(belief.shape[-2:]), tuple(cooperation.shape[-2:]), tuple(ego.shape[-3:])))
+        if self.pad:
+            belief, position = pad_map(belief, self.shapes.map), pad_map(position, self.shapes.map)
         maps = torch.stack([belief, position], dim=-1).reshape(-1, *belief.shape[-2:], 2).permute(0, 3, 1, 2)
         coop = cooperation.reshape(-1, 1, *cooperation.shape[-2:])
         parts = [self.map_branch(maps), self.coop_branch(coop), heading.reshape(-1, 2)]
