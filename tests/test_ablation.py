@@ -62,6 +62,21 @@ def test_ablation_table_pairs_every_row_with_the_full_reward_on_the_same_episode
     # --variants full: the full reward's cell alone (finished already), tabulated beside the baselines
     assert SCRIPT["main"](["--grid", str(grid), "--out", str(out), "--baselines", "random", "greedy", "--workers", "1", "--variants", "full"]) == 0
     assert [line.split(" | ")[0] for line in (out / "ablation.md").read_text().splitlines()[4:]] == ["| all terms", "| random (no training)", "| greedy (no training)"]
+    # a variant holding another's fields (and more) is also paired with that one, in a column of
+    # its own; the two finished cells resume, the new one trains
+    both = {**GRID, "axes": {**GRID["axes"], "reward": {**GRID["axes"]["reward"], "both": {"reward.beta7": 0.0, "reward.beta4": 0.0}}}}
+    grid.write_text(yaml.safe_dump(both, sort_keys=False))
+    assert SCRIPT["base_variant"]("both", both["axes"]["reward"]) == "uncertainty" and SCRIPT["base_variant"]("uncertainty", both["axes"]["reward"]) == "full"
+    assert SCRIPT["main"](["--grid", str(grid), "--out", str(out), "--baselines", "random", "--workers", "1"]) == 0
+    lines = (out / "ablation.md").read_text().splitlines()
+    assert "| − all terms, paired (steps) | − its base variant, paired (steps) |" in lines[2]
+    time["both"] = {int(r["seed"]): float(r["search_time"]) for r in episodes(out / "sweep" / "reward=both__train.seed=0" / "eval")}
+    gaps = np.array([time["both"][e] - time["uncertainty"][e] for e in (700, 701, 702)])
+    rows = {r[0].lstrip("| "): r for r in (line.split(" | ") for line in lines[4:])}
+    assert rows["without both (beta7 = 0, beta4 = 0)"][4] == f"{gaps.mean():+.1f} ± {gaps.std(ddof=1) / np.sqrt(3):.1f} (uncertainty)"
+    assert rows["all terms"][4] == rows["without uncertainty (beta7 = 0)"][4] == rows["random (no training)"][4] == "–"
+    with (out / "ablation.csv").open() as f:
+        assert [(r["variant"], r["base"]) for r in csv.DictReader(f)] == [("full", "full"), ("uncertainty", "full"), ("both", "uncertainty")]
 
 
 def test_a_grid_without_the_ablation_axes_or_a_bad_last_is_one_line(tmp_path, capsys):

@@ -13,7 +13,9 @@ trained team then flies the same unseen episodes. The cells go to <out>/sweep (a
 finished ones), the `--baselines` (untrained searchers) on the same episodes of the full reward's
 scenario to <out>/baselines; this script writes ablation.csv, ablation.md (the team-map entropy
 after 50 steps, the search time, its paired difference with the full reward, the accuracy, the
-collisions and the share hitting k_max) and settings.json. `--steps` and `--seeds`, when given,
+collisions and the share hitting k_max; a variant that holds another's fields and more, as
+independent learners hold the fields of SASF on their footing, is paired with that one too, in a
+column of its own) and settings.json. `--steps` and `--seeds`, when given,
 replace the grid's (a DQN grid's epsilon is then annealed over the first half of the steps), and
 `--variants` keeps only the named reward variants (the full reward among them).
 `--last K` flies each run's last K kept policies (run.keep_policies) on the same episodes, into
@@ -57,6 +59,15 @@ def paired(rows: list[dict], reference: list[dict]) -> tuple[float, float]:
     a, b = by_episode(rows), by_episode(reference)
     gaps = np.array([a[e] - b[e] for e in a if e in b])
     return float(gaps.mean()), float(gaps.std(ddof=1) / np.sqrt(len(gaps))) if len(gaps) > 1 else float("nan")
+
+
+def base_variant(name: str, variants: dict) -> str:
+    """The variant `name` is also paired with: the one with the most fields that `name` has too,
+    with the same values (the full reward, the first, when none has): independent learners are
+    compared with SASF trained on their footing, not only with the full reward's."""
+    own = variants[name]
+    bases = [other for other, fields in variants.items() if fields and len(fields) < len(own) and all(k in own and own[k] == v for k, v in fields.items())]
+    return max(bases, key=lambda other: len(variants[other]), default=next(iter(variants)))
 
 
 def variant_label(name: str, fields: dict) -> str:
@@ -115,10 +126,15 @@ def main(argv: list[str] | None = None) -> int:
     variants = list(spec.axes[AXIS])
     episodes_of = {name: [e for cell, _, episodes, _ in cells if cell.axes[AXIS] == name for e in episodes] for name in variants}
     reference = episodes_of[variants[0]]
+    bases = {name: base_variant(name, spec.axes[AXIS]) for name in variants}
+    based = any(base != variants[0] for base in bases.values())  # then the table has a column for them
     rows = []
     for cell, folder, episodes, _ in cells:
         gap, se = paired(episodes, reference)
         rows.append({"variant": cell.axes[AXIS], "seed": cell.axes[SEED_AXIS], **figures(folder, episodes), "minus_full": gap, "minus_full_se": se})
+        if based:
+            base = bases[cell.axes[AXIS]]
+            rows[-1].update(zip(("base", "minus_base", "minus_base_se"), (base, *paired(episodes, episodes_of[base]))))
     with (out / "ablation.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -128,12 +144,20 @@ def main(argv: list[str] | None = None) -> int:
     kept = f" x the last {args.last} kept policies of each run (steps {', '.join(map(str, cells[0][3]))})" if args.last > 1 else ""
     lines = [f"Reward ablation: {algorithm}, {steps} env steps x {config['env']['num_envs']} scenarios, training seeds {seeds}; the means over seeds{kept} of the means over {spec.evaluate.episodes} unseen episodes"
              f" (seeds {grid.cells[0].job.seed}-{grid.cells[0].job.seed + spec.evaluate.episodes - 1}); paired: per episode, each side's mean over its flights of it, ± s.e. over the episodes.", "",
-             "| reward | entropy after 50 steps (nats) | search time (steps) | − all terms, paired (steps) | accuracy | collisions | share hitting k_max |", "|---|---|---|---|---|---|---|"]
-    table = [(variant_label(name, spec.axes[AXIS][name]), [r for r in rows if r["variant"] == name], paired(episodes_of[name], reference)) for name in variants]
-    table += [(f"{name} (no training)", [figures(out / "baselines", episodes)], paired(episodes, reference)) for name, episodes in baselines.items()]
-    for label, group, (gap, se) in table:
+             "| reward | entropy after 50 steps (nats) | search time (steps) | − all terms, paired (steps) |" + (" − its base variant, paired (steps) |" if based else "") + " accuracy | collisions | share hitting k_max |",
+             "|---|---|---|---|" + ("---|" if based else "") + "---|---|---|"]
+
+    def against_base(name: str) -> str:
+        if bases.get(name, variants[0]) == variants[0]:
+            return " – |"
+        gap, se = paired(episodes_of[name], episodes_of[bases[name]])
+        return f" {gap:+.1f} ± {se:.1f} ({bases[name]}) |"
+
+    table = [(variant_label(name, spec.axes[AXIS][name]), [r for r in rows if r["variant"] == name], paired(episodes_of[name], reference), against_base(name)) for name in variants]
+    table += [(f"{name} (no training)", [figures(out / "baselines", episodes)], paired(episodes, reference), " – |") for name, episodes in baselines.items()]
+    for label, group, (gap, se), base in table:
         m = {k: np.mean([r[k] for r in group]) for k in ("entropy_50", *FIGURES)}
-        lines.append(f"| {label} | {m['entropy_50']:.1f} | {m['search_time']:.1f} | {gap:+.1f} ± {se:.1f} | {100 * m['accuracy']:.1f}% | {m['collisions']:.1f} | {100 * m['hit_k_max']:.0f}% |")
+        lines.append(f"| {label} | {m['entropy_50']:.1f} | {m['search_time']:.1f} | {gap:+.1f} ± {se:.1f} |" + (base if based else "") + f" {100 * m['accuracy']:.1f}% | {m['collisions']:.1f} | {100 * m['hit_k_max']:.0f}% |")
     text = "\n".join(lines) + "\n"
     (out / "ablation.md").write_text(text)
     (out / "settings.json").write_text(json.dumps({"grid": str(path), "steps": steps, "seeds": seeds, "scenario": spec.scenario, "config": spec.train.config, "variants": variants, "baselines": args.baselines, "last": args.last}, indent=1))
