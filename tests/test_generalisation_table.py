@@ -28,7 +28,7 @@ def test_summary_names_the_fastest_policy_of_each_row_against_greedy(tmp_path):
     assert rows["3"].endswith("| 120 ± 10 | 100 ± 0 | +20 ± 10 | greedy, 1.00x |"), rows["3"]
     assert rows["4"].endswith("| 90 ± 10 | 100 ± 20 | -10 ± 30 | lawnmower, 0.90x |"), rows["4"]
     assert rows["8"].endswith("| 50 ± 0 (99.0%) | 60 ± 0 | -10 ± 0 | greedy, 1.00x |"), rows["8"]
-    assert all(line.endswith("| – | – |") for line in lines[2:] if not line.startswith("| paper (trained) | 25 m"))
+    assert len(lines) == 6 and lines[-1] == "| paper (trained) | 25 m | 16 | 0 | – | – | – | – |", lines  # the cells not run (no folder) have no rows
 
 
 def test_the_endgame_table_pairs_each_endgame_with_greedy_and_the_nearest_cell(tmp_path):

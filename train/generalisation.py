@@ -101,6 +101,8 @@ def summary(out: Path, policies: list[str] = POLICIES) -> str:
     lines = [f"| terrain | region | AUVs | episodes | {' | '.join(labels)} | {labels[0]} − greedy, paired | fastest at ≥ {100 * ACCURATE:.1f}% accuracy, × greedy |", "|" + "---|" * (6 + len(policies))]
     for folder, scenario, region, teams in CELLS:
         rows = read_rows(out / folder / "episodes.csv")
+        if not rows:  # a cell not run (--only)
+            continue
         for n in teams:
             times = {p: {r["seed"]: r["search_time"] for r in rows if r["num_auvs"] == n and r["policy"] == p} for p in policies}
             cells, means, accurate = [], {}, {}
