@@ -276,6 +276,53 @@ def _frames_round(env, steps: int, generator) -> float:
     return b * steps / (time.perf_counter() - start)
 
 
+def count_flops(fn: Callable[[], object]) -> int:
+    """Floating-point operations of one call of `fn`: torch's own FLOP formulas (matrix products
+    and convolutions, forward and backward; elementwise work is not counted) over every op it
+    dispatches. torch's FlopCounterMode cannot be used here: its module tracker calls bool() on
+    TensorDicts."""
+    import torch
+    from torch.utils._python_dispatch import TorchDispatchMode
+    from torch.utils._pytree import tree_map
+    from torch.utils.flop_counter import flop_registry
+
+    def shape(x):
+        return x.shape if isinstance(x, torch.Tensor) else x
+
+    class Counter(TorchDispatchMode):
+        total = 0
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            kwargs = kwargs or {}
+            out = func(*args, **kwargs)
+            formula = flop_registry.get(func._overloadpacket)
+            if formula is not None:
+                self.total += formula(*tree_map(shape, args), **tree_map(shape, kwargs), out_val=tree_map(shape, out))
+            return out
+
+    with Counter() as counter:
+        fn()
+    return int(counter.total)
+
+
+def matmul_ceiling(size: int = 1024, calls: int = 8, repeats: int = 3) -> float:
+    """GFLOP/s of one fp32 (size x size) @ (size x size) product on the current torch threads,
+    best of `repeats` rounds: what the BLAS reaches on this core on the shape it likes best, a
+    ceiling for networks whose work is matrix products and convolutions."""
+    import torch
+
+    generator = torch.Generator().manual_seed(0)
+    a, b = torch.rand((size, size), generator=generator), torch.rand((size, size), generator=generator)
+    torch.mm(a, b)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            torch.mm(a, b)
+        best = min(best, (time.perf_counter() - start) / calls)
+    return 2 * size**3 / best / 1e9
+
+
 def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_steps: int) -> dict[str, float]:
     """Gradient updates/s of one learner as its demo config trains it (train/demo.yaml for the DQN,
     train/ddpg_teacher.yaml for the DDPG: the demo's network, batch, n-step and teacher terms):
@@ -332,7 +379,8 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
     for update in rounds.values():  # warm-up: the first passes allocate
         update()
     worst = _interleaved({name: (lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()}, repeats)
-    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / t for name, t in worst.items()}}
+    flops = {f"{name}_flops": count_flops(u) for name, u in rounds.items()}
+    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / t for name, t in worst.items()}, **flops}
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
@@ -368,10 +416,18 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
     out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} processes (env.processes={processes}): ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
+    ceiling = matmul_ceiling(repeats=repeats)
+    figures["matmul_gflops"] = ceiling
+    bounds = []
     for algorithm in ("dqn", "ddpg"):
         measured = _learner_round(algorithm, updates, repeats, demonstration_steps)
-        figures[f"updates_per_s_{algorithm}"] = measured["rl"]
-        figures[f"pretrain_updates_per_s_{algorithm}"] = measured["pretrain"]
-        out(f"{algorithm.upper()} gradient updates (the demo's network, 1 torch thread): {measured['rl']:.1f}/s on {measured['batch']} replayed + {measured['shown']} demonstrations, "
-            f"{measured['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations (best of {repeats} rounds of {updates})")
+        gflop, pretrain_gflop = measured["rl_flops"] / 1e9, measured["pretrain_flops"] / 1e9
+        figures.update({f"updates_per_s_{algorithm}": measured["rl"], f"pretrain_updates_per_s_{algorithm}": measured["pretrain"],
+                        f"gflop_per_update_{algorithm}": gflop, f"gflop_per_pretrain_update_{algorithm}": pretrain_gflop})
+        out(f"{algorithm.upper()} gradient updates (the demo's network, 1 torch thread): {measured['rl']:.1f}/s on {measured['batch']} replayed + {measured['shown']} demonstrations "
+            f"({gflop:.2f} GFLOP each, {gflop * measured['rl']:.1f} GFLOP/s), {measured['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations "
+            f"({pretrain_gflop:.2f} GFLOP, {pretrain_gflop * measured['pretrain']:.1f} GFLOP/s) (best of {repeats} rounds of {updates})")
+        bounds.append(f"{algorithm.upper()} {ceiling / gflop:.0f}")
+    out(f"this core's fp32 ceiling (one 1024 x 1024 matrix product, 1 torch thread): {ceiling:.1f} GFLOP/s; at it the updates' matrix products and convolutions alone "
+        f"would allow {' / '.join(bounds)} updates/s")
     return figures

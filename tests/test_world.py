@@ -160,5 +160,29 @@ def test_bench_train_prints_the_speedup_line():
     assert lines[2].startswith("B=2/B=1 frames/s speed-up: ")
     assert lines[3].startswith("B = 4: ") and "on 2 processes (env.processes=2): ratio" in lines[3]
     assert lines[4].startswith("DQN gradient updates") and lines[5].startswith("DDPG gradient updates")
-    for name in ("frames_per_s_B2", "processes_ratio", "updates_per_s_dqn", "updates_per_s_ddpg", "pretrain_updates_per_s_dqn", "pretrain_updates_per_s_ddpg"):
+    assert lines[6].startswith("this core's fp32 ceiling") and "GFLOP/s" in lines[6]
+    for name in ("frames_per_s_B2", "processes_ratio", "updates_per_s_dqn", "updates_per_s_ddpg", "pretrain_updates_per_s_dqn", "pretrain_updates_per_s_ddpg", "matmul_gflops"):
         assert figures[name] > 0
+    # an RL update carries the 16 shown rows beside the 64 replayed, so it costs more than pretraining on 64
+    for algorithm in ("dqn", "ddpg"):
+        assert figures[f"gflop_per_update_{algorithm}"] > figures[f"gflop_per_pretrain_update_{algorithm}"] > 0.1
+
+
+def test_count_flops_counts_a_layer_s_forward_and_backward():
+    """Against the formulas: a linear layer (B x I) -> O costs 2 B I O forward and twice that
+    backward (input and weight gradients); a 3x3 convolution with padding 1 costs 2 * 9 C_in
+    C_out per output pixel, and without an input that needs a gradient only the weight
+    gradient's 2 * 9 C_in C_out per pixel backward."""
+    import torch
+
+    from acsla.bench import count_flops
+
+    x = torch.rand(5, 7, requires_grad=True)
+    linear = torch.nn.Linear(7, 3)
+    assert count_flops(lambda: linear(x)) == 2 * 5 * 7 * 3
+    assert count_flops(lambda: linear(x).sum().backward()) == 3 * 2 * 5 * 7 * 3
+    image = torch.rand(2, 4, 6, 6)
+    conv = torch.nn.Conv2d(4, 8, 3, padding=1)
+    pixels = 2 * 6 * 6
+    assert count_flops(lambda: conv(image)) == pixels * 2 * 9 * 4 * 8
+    assert count_flops(lambda: conv(image).sum().backward()) == 2 * pixels * 2 * 9 * 4 * 8
