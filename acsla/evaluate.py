@@ -161,6 +161,26 @@ def _portable(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def folder_scenario(folder: Path) -> dict[str, Any]:
+    """The scenario a results folder's episodes ran (its scenario.json), as data to rebuild it
+    from: in today's terms (as_recorded, with_defaults) and its heightmap found again where
+    _portable named it (assets/... or inside the checkout). The swept fields stay as recorded:
+    a job sets them per episode."""
+    from acsla.paths import ASSETS, ROOT
+
+    stamp = Path(folder) / "scenario.json"
+    try:
+        data = json.loads(stamp.read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError("folder", f"{stamp}: not a results folder's scenario ({err})") from None
+    data = with_defaults(as_recorded(data))
+    path = Path(data["seabed"]["heightmap"])
+    if not path.is_absolute():
+        shipped = path.parts[0] == "assets"
+        data["seabed"] = {**data["seabed"], "heightmap": str(ASSETS.joinpath(*path.parts[1:]) if shipped else ROOT / path)}
+    return data
+
+
 def recorded_scenario(data: dict[str, Any], num_auvs: list[int], targets: list[int]) -> dict[str, Any]:
     """The scenario as a folder's episodes ran it: every field as given, and the team sizes and
     target counts that ran (one value, or the sorted list when the folder holds several)."""
