@@ -389,7 +389,9 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     with the speed-up of the largest batch over the smallest, and at B = 4 in this process and
     split over `processes` processes with their ratio (best of `repeats` rounds, all taking turns);
     and the gradient updates/s of the DQN and the DDPG as their demo configs train them (see
-    _learner_round), measured on one torch thread as the training scripts set it."""
+    _learner_round), measured on one torch thread as the training scripts set it, with each
+    update's FLOPs (count_flops) and the updates/s this core's matrix-product ceiling
+    (matmul_ceiling, the same run) would allow if every FLOP ran at it."""
     import torch
 
     from acsla.torchrl_env import make_torchrl_env

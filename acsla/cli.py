@@ -404,7 +404,7 @@ def make_parser() -> argparse.ArgumentParser:
     soak.add_argument("--seed", type=int, default=None, help="seed of the episode draw (default: 0)")
     soak.set_defaults(func=cmd_soak)
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 in one process and split over 2 processes, and the demo learners' gradient updates/s (DQN, DDPG)")
+    bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 in one process and split over 2 processes, and the demo learners' gradient updates/s (DQN, DDPG) with their FLOPs and the updates/s this core's fp32 matrix-product ceiling allows")
     _scenario_args(bench)
     bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200)")
     bench.add_argument("--repeats", type=int, default=5, help="rounds; the best is reported (default: 5)")
