@@ -305,22 +305,27 @@ def count_flops(fn: Callable[[], object]) -> int:
     return int(counter.total)
 
 
-def matmul_ceiling(size: int = 1024, calls: int = 8, repeats: int = 3) -> float:
-    """GFLOP/s of one fp32 (size x size) @ (size x size) product on the current torch threads,
-    best of `repeats` rounds: what the BLAS reaches on this core on the shape it likes best, a
-    ceiling for networks whose work is matrix products and convolutions."""
+MATMUL_SIZE = 1024  # the ceiling's square fp32 product
+
+
+def matmul_round(calls: int = 4) -> Callable[[], float]:
+    """A round for _interleaved: seconds per fp32 MATMUL_SIZE x MATMUL_SIZE product on the
+    current torch threads, what the BLAS reaches on this core on the shape it likes best (a
+    ceiling for networks whose work is matrix products and convolutions; its GFLOP/s is
+    2 MATMUL_SIZE^3 over that time)."""
     import torch
 
     generator = torch.Generator().manual_seed(0)
-    a, b = torch.rand((size, size), generator=generator), torch.rand((size, size), generator=generator)
+    a, b = torch.rand((MATMUL_SIZE, MATMUL_SIZE), generator=generator), torch.rand((MATMUL_SIZE, MATMUL_SIZE), generator=generator)
     torch.mm(a, b)
-    best = float("inf")
-    for _ in range(repeats):
+
+    def run() -> float:
         start = time.perf_counter()
         for _ in range(calls):
             torch.mm(a, b)
-        best = min(best, (time.perf_counter() - start) / calls)
-    return 2 * size**3 / best / 1e9
+        return (time.perf_counter() - start) / calls
+
+    return run
 
 
 def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_steps: int) -> dict[str, float]:
@@ -378,9 +383,10 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
 
     for update in rounds.values():  # warm-up: the first passes allocate
         update()
-    worst = _interleaved({name: (lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()}, repeats)
+    # the matrix-product ceiling takes turns with the updates: it sees the load they see
+    worst = _interleaved({**{name: (lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()}, "matmul": matmul_round()}, repeats)
     flops = {f"{name}_flops": count_flops(u) for name, u in rounds.items()}
-    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / t for name, t in worst.items()}, **flops}
+    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / worst[name] for name in rounds}, **flops, "matmul_gflops": 2 * MATMUL_SIZE**3 / worst["matmul"] / 1e9}
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
@@ -391,7 +397,7 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     and the gradient updates/s of the DQN and the DDPG as their demo configs train them (see
     _learner_round), measured on one torch thread as the training scripts set it, with each
     update's FLOPs (count_flops) and the updates/s this core's matrix-product ceiling
-    (matmul_ceiling, the same run) would allow if every FLOP ran at it."""
+    (matmul_round, taking turns with the updates) would allow if every FLOP ran at it."""
     import torch
 
     from acsla.torchrl_env import make_torchrl_env
@@ -418,11 +424,10 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
     out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} processes (env.processes={processes}): ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
-    ceiling = matmul_ceiling(repeats=repeats)
-    figures["matmul_gflops"] = ceiling
+    measured_by = {algorithm: _learner_round(algorithm, updates, repeats, demonstration_steps) for algorithm in ("dqn", "ddpg")}
+    ceiling = figures["matmul_gflops"] = max(m["matmul_gflops"] for m in measured_by.values())
     bounds = []
-    for algorithm in ("dqn", "ddpg"):
-        measured = _learner_round(algorithm, updates, repeats, demonstration_steps)
+    for algorithm, measured in measured_by.items():
         gflop, pretrain_gflop = measured["rl_flops"] / 1e9, measured["pretrain_flops"] / 1e9
         figures.update({f"updates_per_s_{algorithm}": measured["rl"], f"pretrain_updates_per_s_{algorithm}": measured["pretrain"],
                         f"gflop_per_update_{algorithm}": gflop, f"gflop_per_pretrain_update_{algorithm}": pretrain_gflop})
@@ -430,6 +435,6 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
             f"({gflop:.2f} GFLOP each, {gflop * measured['rl']:.1f} GFLOP/s), {measured['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations "
             f"({pretrain_gflop:.2f} GFLOP, {pretrain_gflop * measured['pretrain']:.1f} GFLOP/s) (best of {repeats} rounds of {updates})")
         bounds.append(f"{algorithm.upper()} {ceiling / gflop:.0f}")
-    out(f"this core's fp32 ceiling (one 1024 x 1024 matrix product, 1 torch thread): {ceiling:.1f} GFLOP/s; at it the updates' matrix products and convolutions alone "
-        f"would allow {' / '.join(bounds)} updates/s")
+    out(f"this core's fp32 ceiling (one {MATMUL_SIZE} x {MATMUL_SIZE} matrix product, 1 torch thread, taking turns with the updates): {ceiling:.1f} GFLOP/s; "
+        f"at it the updates' matrix products and convolutions alone would allow {' / '.join(bounds)} updates/s")
     return figures
