@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -328,18 +328,21 @@ def matmul_round(calls: int = 4) -> Callable[[], float]:
     return run
 
 
-def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_steps: int) -> dict[str, float]:
+def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_steps: int, threads: tuple[int, ...] = (1,)) -> dict[str, Any]:
     """Gradient updates/s of one learner as its demo config trains it (train/demo.yaml for the DQN,
     train/ddpg_teacher.yaml for the DDPG: the demo's network, batch, n-step and teacher terms):
     the GradientStep the training script calls, on `batch` transitions sampled from the replay
     plus `teacher.batch` from the demonstrations (an RL update), and on `batch` demonstrations
     alone (a pretraining update). Both buffers hold `demonstration_steps` steps of the greedy
-    planner's demonstrations (the replay with the teacher's labels only under teacher.dagger)."""
+    planner's demonstrations (the replay with the teacher's labels only under teacher.dagger).
+    Measured on each of `threads` torch threads (run.torch_threads), all the rounds taking turns,
+    with the matrix-product ceiling on as many: per count, {"rl", "pretrain", "matmul_gflops"}."""
     import torch
 
     from acsla import paths
     from acsla.learning import ddpg, dqn
     from acsla.learning.common import Experience, input_shapes
+    from acsla.learning.common import torch_threads as running_on
     from acsla.learning.config import DDPGConfig, DQNConfig, load_config
     from acsla.learning.sasf import SASFActors
     from acsla.learning.teacher import Teacher, demonstrate
@@ -381,23 +384,38 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
             return updates / (time.perf_counter() - start)
         return run
 
-    for update in rounds.values():  # warm-up: the first passes allocate
-        update()
+    def on(count: int, run: Callable[[], float]) -> Callable[[], float]:
+        def on_threads() -> float:
+            with running_on(count):
+                return run()
+        return on_threads
+
+    for count in threads:  # warm-up: the first passes allocate (per thread count, oneDNN's own)
+        with running_on(count):
+            for update in rounds.values():
+                update()
     # the matrix-product ceiling takes turns with the updates: it sees the load they see
-    worst = _interleaved({**{name: (lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()}, "matmul": matmul_round()}, repeats)
+    timed_rounds = {}
+    for count in threads:
+        timed_rounds.update({f"{name}@{count}": on(count, lambda f=timed(u): 1.0 / f()) for name, u in rounds.items()})
+        timed_rounds[f"matmul@{count}"] = on(count, matmul_round())
+    best = _interleaved(timed_rounds, repeats)
     flops = {f"{name}_flops": count_flops(u) for name, u in rounds.items()}
-    return {"batch": settings.batch, "shown": teacher.batch, **{name: 1.0 / worst[name] for name in rounds}, **flops, "matmul_gflops": 2 * MATMUL_SIZE**3 / worst["matmul"] / 1e9}
+    by_threads = {count: {**{name: 1.0 / best[f"{name}@{count}"] for name in rounds}, "matmul_gflops": 2 * MATMUL_SIZE**3 / best[f"matmul@{count}"] / 1e9} for count in threads}
+    return {"batch": settings.batch, "shown": teacher.batch, **flops, "by_threads": by_threads}
 
 
 def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
-                demonstration_steps: int = 10, out=print) -> dict[str, float]:
+                demonstration_steps: int = 10, torch_threads: int = 1, out=print) -> dict[str, float]:
     """TorchRL env frames/s for several batch sizes (scenarios inside one env, in this process)
     with the speed-up of the largest batch over the smallest, and at B = 4 in this process and
     split over `processes` processes with their ratio (best of `repeats` rounds, all taking turns);
     and the gradient updates/s of the DQN and the DDPG as their demo configs train them (see
-    _learner_round), measured on one torch thread as the training scripts set it, with each
-    update's FLOPs (count_flops) and the updates/s this core's matrix-product ceiling
-    (matmul_round, taking turns with the updates) would allow if every FLOP ran at it."""
+    _learner_round) on one torch thread, as the training scripts run by default, and with
+    `torch_threads` > 1 also on that many (run.torch_threads), taking turns, with their ratio;
+    with each update's FLOPs (count_flops) and the updates/s the matrix-product ceiling on as
+    many threads (matmul_round, taking turns with the updates) would allow if every FLOP ran at
+    it. The frames/s are measured on one thread, as the envs run."""
     import torch
 
     from acsla.torchrl_env import make_torchrl_env
@@ -424,17 +442,29 @@ def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps
     figures.update({"frames_per_s_B4_1process": one, f"frames_per_s_B4_{processes}processes": many, "processes_ratio": many / one})
     out(f"B = 4: {one:7.1f} env frames/s in one process, {many:7.1f} on {processes} processes (env.processes={processes}): ratio {many / one:.2f} (best of {repeats} rounds of {steps} steps)")
 
-    measured_by = {algorithm: _learner_round(algorithm, updates, repeats, demonstration_steps) for algorithm in ("dqn", "ddpg")}
-    ceiling = figures["matmul_gflops"] = max(m["matmul_gflops"] for m in measured_by.values())
-    bounds = []
-    for algorithm, measured in measured_by.items():
-        gflop, pretrain_gflop = measured["rl_flops"] / 1e9, measured["pretrain_flops"] / 1e9
-        figures.update({f"updates_per_s_{algorithm}": measured["rl"], f"pretrain_updates_per_s_{algorithm}": measured["pretrain"],
-                        f"gflop_per_update_{algorithm}": gflop, f"gflop_per_pretrain_update_{algorithm}": pretrain_gflop})
-        out(f"{algorithm.upper()} gradient updates (the demo's network, 1 torch thread): {measured['rl']:.1f}/s on {measured['batch']} replayed + {measured['shown']} demonstrations "
-            f"({gflop:.2f} GFLOP each, {gflop * measured['rl']:.1f} GFLOP/s), {measured['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations "
-            f"({pretrain_gflop:.2f} GFLOP, {pretrain_gflop * measured['pretrain']:.1f} GFLOP/s) (best of {repeats} rounds of {updates})")
-        bounds.append(f"{algorithm.upper()} {ceiling / gflop:.0f}")
-    out(f"this core's fp32 ceiling (one {MATMUL_SIZE} x {MATMUL_SIZE} matrix product, 1 torch thread, taking turns with the updates): {ceiling:.1f} GFLOP/s; "
-        f"at it the updates' matrix products and convolutions alone would allow {' / '.join(bounds)} updates/s")
+    threads = (1,) if torch_threads == 1 else (1, torch_threads)
+    measured_by = {algorithm: _learner_round(algorithm, updates, repeats, demonstration_steps, threads) for algorithm in ("dqn", "ddpg")}
+    for count in threads:
+        on = "" if count == 1 else f"_{count}threads"
+        ceiling = figures[f"matmul_gflops{on}"] = max(m["by_threads"][count]["matmul_gflops"] for m in measured_by.values())
+        words = f"{count} torch thread" + ("s" if count > 1 else "")
+        named = words + ("" if count == 1 else f", run.torch_threads={count}")
+        bounds = []
+        for algorithm, measured in measured_by.items():
+            rate = measured["by_threads"][count]
+            gflop, pretrain_gflop = measured["rl_flops"] / 1e9, measured["pretrain_flops"] / 1e9
+            figures.update({f"updates_per_s_{algorithm}{on}": rate["rl"], f"pretrain_updates_per_s_{algorithm}{on}": rate["pretrain"],
+                            f"gflop_per_update_{algorithm}": gflop, f"gflop_per_pretrain_update_{algorithm}": pretrain_gflop})
+            gain = ""
+            if count > 1:
+                single = measured["by_threads"][1]
+                figures[f"threads_ratio_{algorithm}"] = rate["rl"] / single["rl"]
+                gain = f", {rate['rl'] / single['rl']:.2f}x / {rate['pretrain'] / single['pretrain']:.2f}x the 1-thread rates"
+            out(f"{algorithm.upper()} gradient updates (the demo's network, {named}): {rate['rl']:.1f}/s on {measured['batch']} replayed + {measured['shown']} demonstrations "
+                f"({gflop:.2f} GFLOP each, {gflop * rate['rl']:.1f} GFLOP/s), {rate['pretrain']:.1f}/s pretraining on {measured['batch']} demonstrations "
+                f"({pretrain_gflop:.2f} GFLOP, {pretrain_gflop * rate['pretrain']:.1f} GFLOP/s) (best of {repeats} rounds of {updates}{gain})")
+            bounds.append(f"{algorithm.upper()} {ceiling / gflop:.0f}")
+        whose = "this core's" if count == 1 else f"{count} threads'"
+        out(f"{whose} fp32 ceiling (one {MATMUL_SIZE} x {MATMUL_SIZE} matrix product, {words}, taking turns with the updates): {ceiling:.1f} GFLOP/s; "
+            f"at it the updates' matrix products and convolutions alone would allow {' / '.join(bounds)} updates/s")
     return figures

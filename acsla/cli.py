@@ -184,7 +184,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "world":
         bench_world(scenario, steps=args.steps, repeats=args.repeats, seed=seed)
     elif args.what == "train":
-        bench_train(scenario, steps=max(args.steps // 10, 2), processes=args.workers, repeats=args.repeats)
+        if args.torch_threads < 1:
+            raise ConfigError("--torch-threads", f"must be >= 1, got {args.torch_threads}")
+        bench_train(scenario, steps=max(args.steps // 10, 2), processes=args.workers, repeats=args.repeats, torch_threads=args.torch_threads)
     else:
         if args.table_episodes < 1:
             raise ConfigError("--table-episodes", f"must be >= 1, got {args.table_episodes}")
@@ -412,6 +414,7 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--num-auvs", type=int, nargs="+", default=None, help="env: time these team sizes instead (a table of ms per step and per AUV-step)")
     bench.add_argument("--region", type=float, nargs="+", default=None, help="env: ... and these square region sizes in m, 1 m cells (with --num-auvs or alone)")
     bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: processes stepping B = 4 scenarios (env.processes), against one (default: 2)")
+    bench.add_argument("--torch-threads", type=int, default=1, help="train: torch threads for the gradient updates and their ceiling, as run.torch_threads sets them in training (default: 1)")
     bench.set_defaults(func=cmd_bench)
     return parser
 

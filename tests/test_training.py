@@ -302,6 +302,25 @@ def ddpg_run(out, total, resume=False, keep=False, **sections):
 DDPG_TEACHER = {"policy": "greedy", "steps": 6, "pretrain_updates": 5, "batch": 4, "dagger": True, "weight_end": 0.25, "weight_steps": 30}
 
 
+@pytest.mark.parametrize("algorithm", ["dqn", "ddpg"])
+def test_updates_run_on_run_torch_threads_and_the_caller_keeps_its_count(tmp_path, monkeypatch, algorithm):
+    """run.torch_threads is the thread count of every gradient update (each an optimizer step);
+    the process that called the run has its own count back afterwards."""
+    seen = []
+    real = torch.optim.Adam.step
+
+    def step(self, *args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", step)
+    before = torch.get_num_threads()
+    changes = {"run.total_steps": 24, "run.torch_threads": before + 1}
+    train(config(tmp_path, **changes) if algorithm == "dqn" else build_config("ddpg", DDPG_TINY, tmp_path, **changes))
+    assert len(seen) > 4 and set(seen) == {before + 1}
+    assert torch.get_num_threads() == before
+
+
 @pytest.mark.parametrize("teacher", [{}, DDPG_TEACHER])
 def test_tiny_ddpg_run_completes_and_resumes_identically(tmp_path, teacher):
     whole = ddpg_run(tmp_path / "whole", 40, keep=True, teacher=teacher)
@@ -521,6 +540,7 @@ def test_train_cli_takes_overrides_after_options(tmp_path, capsys):
     ({"sasf.train_on": "all"}, "sasf.train_on: must be one of learner, team"),
     ({"net.ego_channels": [8, 0]}, "net.ego_channels: conv widths must be positive"),
     ({"dqn.n_step": 0}, "dqn.n_step: must be > 0"),
+    ({"run.torch_threads": 0}, "run.torch_threads: must be > 0"),
     ({"env.processes": 0}, "env.processes: must be between 1 and num_envs (4)"),
     ({"env.processes": 5}, "env.processes: must be between 1 and num_envs (4)"),
     ({"teacher.policy": "expert"}, "teacher.policy: must be empty or one of random, lawnmower, coverage, greedy"),

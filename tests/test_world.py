@@ -152,15 +152,26 @@ def test_next_layout_does_not_depend_on_how_many_looks_were_taken():
     assert np.array_equal(a.target_cells, b.target_cells)
 
 
-def test_bench_train_prints_the_speedup_line():
+def test_bench_train_prints_the_speedup_line(capsys):
+    import torch
+
     from acsla.bench import bench_train
+    from acsla.cli import main
 
     lines = []
-    figures = bench_train(load_scenario("paper"), batches=(1, 2), steps=2, updates=2, repeats=1, demonstration_steps=6, out=lines.append)
+    before = torch.get_num_threads()
+    figures = bench_train(load_scenario("paper"), batches=(1, 2), steps=2, updates=2, repeats=1, demonstration_steps=6, torch_threads=2, out=lines.append)
     assert lines[2].startswith("B=2/B=1 frames/s speed-up: ")
     assert lines[3].startswith("B = 4: ") and "on 2 processes (env.processes=2): ratio" in lines[3]
-    assert lines[4].startswith("DQN gradient updates") and lines[5].startswith("DDPG gradient updates")
+    assert lines[4].startswith("DQN gradient updates (the demo's network, 1 torch thread)") and lines[5].startswith("DDPG gradient updates")
     assert lines[6].startswith("this core's fp32 ceiling") and "GFLOP/s" in lines[6]
+    # --torch-threads 2: the same on 2 threads, taking turns with the 1-thread rounds, and the ratio
+    assert lines[7].startswith("DQN gradient updates (the demo's network, 2 torch threads, run.torch_threads=2)") and "x the 1-thread rates)" in lines[7]
+    assert lines[9].startswith("2 threads' fp32 ceiling (one 1024 x 1024 matrix product, 2 torch threads,")
+    assert figures["threads_ratio_dqn"] == figures["updates_per_s_dqn_2threads"] / figures["updates_per_s_dqn"] and figures["matmul_gflops_2threads"] > 0
+    assert torch.get_num_threads() == before  # the updates' threads were the bench's own
+    assert main(["bench", "train", "--torch-threads", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "acsla: error: --torch-threads: must be >= 1, got 0"
     for name in ("frames_per_s_B2", "processes_ratio", "updates_per_s_dqn", "updates_per_s_ddpg", "pretrain_updates_per_s_dqn", "pretrain_updates_per_s_ddpg", "matmul_gflops"):
         assert figures[name] > 0
     # an RL update carries the 16 shown rows beside the 64 replayed, so it costs more than pretraining on 64

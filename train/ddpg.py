@@ -27,7 +27,7 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import ConfigError, to_dict
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training, torch_threads
 from acsla.learning.config import DDPGConfig
 from acsla.learning.ddpg import DDPGPolicy, make_learner, noise_at
 from acsla.learning.checkpoint import CheckpointError
@@ -39,9 +39,8 @@ from acsla.learning.teacher import cloning_error, pretrain
 
 
 def main(cfg: DDPGConfig, resume: bool = False, progress: bool = True) -> Path:
-    torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    with Mixture(cfg, actions="continuous") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
+    with torch_threads(cfg.run.torch_threads), Mixture(cfg, actions="continuous") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
         return train(cfg, envs, resume, progress)
 
 

@@ -25,7 +25,7 @@ import torch
 from tqdm import tqdm
 
 from acsla.config import to_dict
-from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training
+from acsla.learning.common import BestPolicy, Experience, MetricsWindow, PeriodicEvaluation, evaluate_and_log, make_logger, resumable_state, save_training, torch_threads
 from acsla.learning.config import DQNConfig
 from acsla.learning.dqn import DQNPolicy, GradientStep, epsilon_at, make_loss, make_qnet
 from acsla.learning.guard import TrainingDiverged, diverged
@@ -35,9 +35,8 @@ from acsla.learning.teacher import agreement, pretrain
 
 
 def main(cfg: DQNConfig, resume: bool = False, progress: bool = True) -> Path:
-    torch.set_num_threads(1)
     torch.manual_seed(cfg.seed)
-    with Mixture(cfg, actions="discrete") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
+    with torch_threads(cfg.run.torch_threads), Mixture(cfg, actions="discrete") as envs:  # ends the envs' worker processes (env.processes > 1) however the run ends
         return train(cfg, envs, resume, progress)
 
 

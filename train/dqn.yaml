@@ -41,3 +41,4 @@ run:
   checkpoint_every: 2000
   out: runs/dqn
   logger: csv
+  torch_threads: 1  # torch threads for the networks in this process (workers keep 1): more use spare cores for the updates

@@ -2,6 +2,8 @@
 the best policy so far, and loading a trained policy from its checkpoint for `acsla evaluate` / `acsla render`."""
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +24,18 @@ def make_logger(run: RunSettings, name: str, config: dict[str, Any]):
     logger = CSVLogger(exp_name=name, log_dir=run.out) if run.logger == "csv" else TensorboardLogger(exp_name=name, log_dir=run.out)
     logger.log_hparams({k: str(v) for k, v in config.items()})
     return logger
+
+
+@contextlib.contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """torch's threads for a run (run.torch_threads), the caller's count back afterwards: a run
+    called from a longer-lived process (the tests, a notebook) leaves that process as it was."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 RESUME_MAY_CHANGE = ("run", "collector", "env.processes")  # how long and where a run goes, what it logs, where its scenarios step

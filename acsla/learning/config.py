@@ -183,9 +183,14 @@ class RunSettings:
     out: str = "runs/dqn"
     logger: str = "csv"  # csv or tensorboard
     max_abs_q: float = 1e6  # a gradient update whose |Q| exceeds this stops the run (divergence)
+    # torch's threads in the training process (acting and gradient updates, most of a run's time);
+    # env and evaluation workers keep one each. More use spare cores; a run's numbers then differ
+    # from a 1-thread run's in their last bits, as on another CPU. A resume may change it.
+    torch_threads: int = 1
 
     def check(self, prefix: str) -> None:
-        _positive(prefix, total_steps=self.total_steps, log_every=self.log_every, eval_every=self.eval_every, eval_episodes=self.eval_episodes, checkpoint_every=self.checkpoint_every)
+        _positive(prefix, total_steps=self.total_steps, log_every=self.log_every, eval_every=self.eval_every, eval_episodes=self.eval_episodes, checkpoint_every=self.checkpoint_every,
+                  torch_threads=self.torch_threads)
         if not 0.0 <= self.best_min_accuracy <= 1.0:
             raise ConfigError(f"{prefix}.best_min_accuracy", f"must be in [0, 1], got {self.best_min_accuracy}")
         if self.logger not in ("csv", "tensorboard"):
