@@ -143,8 +143,8 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     """The dm-control env step against the world step (the search layer's own cost), both in the
     scenario's physics setting and in the reference one (interleaved, so the ratio is of one
     machine state), and the wall time of a Table-1 evaluation (4 baselines x 2/3/4 targets),
-    measured on `table_episodes` episodes per cell and projected to 500 (the projection includes
-    the workers' start-up and model compilation, a few seconds, once)."""
+    measured on `table_episodes` episodes per cell and projected to 500 (`project_table`: the
+    workers' start-up counted once, not once per episode)."""
     import tempfile
     from pathlib import Path
 
@@ -174,17 +174,35 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
     figures = {"world_ms": w * 1e3, "env_ms": e * 1e3, "ratio": e / w, "reference_env_ms": re_ * 1e3, "speedup": re_ / e}
     figures.update(bench_search(scenario, steps, repeats, seed, out))
     if table_episodes > 0:
+        cells = len(BASELINES) * len(TABLE1_TARGETS)
+        finished: list[float] = []
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            rows = evaluate(scenario, list(BASELINES), list(TABLE1_TARGETS), [scenario.team.num_auvs], table_episodes, seed, Path(tmp), workers=workers, progress=False)
+            rows = evaluate(scenario, list(BASELINES), list(TABLE1_TARGETS), [scenario.team.num_auvs], table_episodes, seed, Path(tmp), workers=workers, progress=False,
+                            on_row=lambda row: finished.append(time.perf_counter() - start))
             wall = time.perf_counter() - start
         episodes = len(rows)
-        projected = wall / episodes * len(BASELINES) * len(TABLE1_TARGETS) * TABLE1_EPISODES
+        first = finished[cells - 1]  # every cell's first episode is in (episode-major order): the workers have started and built their envs
+        projected, per_episode = project_table(first, wall, episodes, cells, TABLE1_EPISODES)
         mean_steps = float(np.mean([r["search_time"] for r in rows]))
-        out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers")
-        out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes): {projected / 60:.1f} min (goal <= 10 min)")
-        figures.update(table_wall_s=wall, table_projected_min=projected / 60)
+        out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers, the first of each cell (with the workers' start-up) in {first:.1f} s")
+        basis = f"then {per_episode:.2f} s per episode" if episodes > cells else "start-up counted in every episode: use --table-episodes 2 or more to count it once"
+        out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes) on {workers} workers: {projected / 60:.1f} min ({basis}; #3's goal: <= 10 min on 2 cores)")
+        figures.update(table_wall_s=wall, table_first_round_s=first, table_episode_s=per_episode, table_projected_min=projected / 60)
     return figures
+
+
+def project_table(first_round: float, wall: float, episodes: int, cells: int, per_cell: int) -> tuple[float, float]:
+    """(seconds, seconds per episode) for `per_cell` episodes in each of `cells` cells, from a run
+    of `episodes` whose first round (one episode per cell, with the workers' start-up and their
+    envs' construction) took `first_round` of its `wall` seconds: the start-up once, and every
+    later episode at the rate of the later rounds. With one round only there is no later rate,
+    so the start-up stays in every episode's share (an over-estimate)."""
+    if episodes <= cells:
+        per_episode = wall / episodes
+        return per_episode * cells * per_cell, per_episode
+    per_episode = (wall - first_round) / (episodes - cells)
+    return first_round + per_episode * cells * (per_cell - 1), per_episode
 
 
 def scaled_scenario(scenario: Scenario, num_auvs: int, region: float) -> Scenario:
