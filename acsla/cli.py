@@ -186,7 +186,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     elif args.what == "train":
         if args.torch_threads < 1:
             raise ConfigError("--torch-threads", f"must be >= 1, got {args.torch_threads}")
-        bench_train(scenario, steps=max(args.steps // 10, 2), processes=args.workers, repeats=args.repeats, torch_threads=args.torch_threads)
+        bench_train(scenario, steps=max(args.steps // 2, 2), processes=args.workers, repeats=args.repeats, torch_threads=args.torch_threads)
     else:
         if args.table_episodes < 1:
             raise ConfigError("--table-episodes", f"must be >= 1, got {args.table_episodes}")
@@ -408,7 +408,7 @@ def make_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench.add_argument("what", choices=["world", "env", "train"], help="world: the world step against raw MuJoCo; env: the search layer's cost and the Table-1 wall time; train: TorchRL frames/s for B = 1, 4, 16, B = 4 in one process and split over 2 processes, and the demo learners' gradient updates/s (DQN, DDPG) with their FLOPs and the updates/s this core's fp32 matrix-product ceiling allows")
     _scenario_args(bench)
-    bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200)")
+    bench.add_argument("--steps", type=int, default=200, help="decision steps per round (default: 200); train: half as many batched env steps per round")
     bench.add_argument("--repeats", type=int, default=5, help="rounds; the best is reported (default: 5)")
     bench.add_argument("--table-episodes", type=int, default=2, help="env: episodes per Table-1 cell to time and project to 500 (default: 2)")
     bench.add_argument("--num-auvs", type=int, nargs="+", default=None, help="env: time these team sizes instead (a table of ms per step and per AUV-step)")
