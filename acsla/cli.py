@@ -179,6 +179,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from acsla.bench import bench_env, bench_scaling, bench_train, bench_world
     from acsla.scenario import MAX_AUVS
 
+    for option in ("steps", "repeats", "workers"):
+        if getattr(args, option) < 1:
+            raise ConfigError(f"--{option}", f"must be >= 1, got {getattr(args, option)}")
+    if args.what == "train" and not 2 <= args.workers <= 4:
+        raise ConfigError("--workers", f"train: must be between 2 and 4 (the processes that split B = 4 scenarios, against one), got {args.workers}")
     scenario = _load(args)
     seed = scenario.seed if args.seed is None else args.seed
     if args.what == "world":

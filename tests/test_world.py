@@ -137,6 +137,20 @@ def test_table_projection_counts_the_start_up_once():
     assert per_episode == pytest.approx(17.0 / 12)
     assert projected == pytest.approx(17.0 * 500)
 
+
+@pytest.mark.parametrize("argv, message", [
+    (["world", "--steps", "0"], "--steps: must be >= 1, got 0"),
+    (["env", "--repeats", "0"], "--repeats: must be >= 1, got 0"),
+    (["env", "--workers", "0"], "--workers: must be >= 1, got 0"),
+    (["train", "--workers", "1"], "--workers: train: must be between 2 and 4 (the processes that split B = 4 scenarios, against one), got 1"),
+    (["env", "--table-episodes", "0"], "--table-episodes: must be >= 1, got 0"),
+])
+def test_bench_refuses_bad_counts_in_one_line(argv, message, capsys):
+    from acsla.cli import main
+
+    assert main(["bench", *argv]) == 2
+    assert capsys.readouterr().err.strip() == f"acsla: error: {message}"
+
 def test_hull_draft_constant_matches_the_model():
     """Scenario validation uses HULL_DRAFT for the seabed clearance: it must cover the real hull."""
     from acsla.scenario import HULL_DRAFT
