@@ -182,27 +182,31 @@ def bench_env(scenario: Scenario, steps: int = 200, repeats: int = 3, seed: int 
                             on_row=lambda row: finished.append(time.perf_counter() - start))
             wall = time.perf_counter() - start
         episodes = len(rows)
-        first = finished[cells - 1]  # every cell's first episode is in (episode-major order): the workers have started and built their envs
-        projected, per_episode = project_table(first, wall, episodes, cells, TABLE1_EPISODES)
+        # As many episodes done as there are cells: the first round (episode-major order; exactly
+        # it on one worker, about it on more), the workers started and their envs built.
+        first = finished[cells - 1]
+        projected, per_episode = project_table(first, finished[-1], wall, episodes, cells, TABLE1_EPISODES)
         mean_steps = float(np.mean([r["search_time"] for r in rows]))
-        out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {workers} workers, the first of each cell (with the workers' start-up) in {first:.1f} s")
+        on = f"{workers} worker" + ("s" if workers > 1 else "")
+        out(f"Table-1 evaluation: {episodes} episodes (mean {mean_steps:.0f} steps) in {wall:.1f} s on {on}, the first {cells} (with the workers' start-up) in {first:.1f} s")
         basis = f"then {per_episode:.2f} s per episode" if episodes > cells else "start-up counted in every episode: use --table-episodes 2 or more to count it once"
-        out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes) on {workers} workers: {projected / 60:.1f} min ({basis}; #3's goal: <= 10 min on 2 cores)")
+        out(f"projected Table-1 wall time ({len(BASELINES)} baselines x {len(TABLE1_TARGETS)} target counts x {TABLE1_EPISODES} episodes) on {on}: {projected / 60:.1f} min ({basis}; #3's goal: <= 10 min on 2 cores)")
         figures.update(table_wall_s=wall, table_first_round_s=first, table_episode_s=per_episode, table_projected_min=projected / 60)
     return figures
 
 
-def project_table(first_round: float, wall: float, episodes: int, cells: int, per_cell: int) -> tuple[float, float]:
+def project_table(first_round: float, last_row: float, wall: float, episodes: int, cells: int, per_cell: int) -> tuple[float, float]:
     """(seconds, seconds per episode) for `per_cell` episodes in each of `cells` cells, from a run
     of `episodes` whose first round (one episode per cell, with the workers' start-up and their
-    envs' construction) took `first_round` of its `wall` seconds: the start-up once, and every
-    later episode at the rate of the later rounds. With one round only there is no later rate,
-    so the start-up stays in every episode's share (an over-estimate)."""
+    envs' construction) ended at `first_round` s, its last row at `last_row` and the whole call
+    (the pool's shutdown and the folder's last writes after the rows) at `wall`: the start-up and
+    the tail once, every later episode at the later rounds' rate. With one round only there is
+    no later rate, so the start-up stays in every episode's share (an over-estimate)."""
     if episodes <= cells:
         per_episode = wall / episodes
         return per_episode * cells * per_cell, per_episode
-    per_episode = (wall - first_round) / (episodes - cells)
-    return first_round + per_episode * cells * (per_cell - 1), per_episode
+    per_episode = (last_row - first_round) / (episodes - cells)
+    return first_round + per_episode * cells * (per_cell - 1) + (wall - last_row), per_episode
 
 
 def scaled_scenario(scenario: Scenario, num_auvs: int, region: float) -> Scenario:
@@ -423,7 +427,7 @@ def _learner_round(algorithm: str, updates: int, repeats: int, demonstration_ste
     return {"batch": settings.batch, "shown": teacher.batch, **flops, "by_threads": by_threads}
 
 
-def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 20, updates: int = 20, processes: int = 2, repeats: int = 3,
+def bench_train(scenario: Scenario, batches: tuple[int, ...] = (1, 4, 16), steps: int = 100, updates: int = 20, processes: int = 2, repeats: int = 3,
                 demonstration_steps: int = 10, torch_threads: int = 1, out=print) -> dict[str, float]:
     """TorchRL env frames/s for several batch sizes (scenarios inside one env, in this process)
     with the speed-up of the largest batch over the smallest, and at B = 4 in this process and

@@ -179,9 +179,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from acsla.bench import bench_env, bench_scaling, bench_train, bench_world
     from acsla.scenario import MAX_AUVS
 
-    for option in ("steps", "repeats", "workers"):
+    for option in ("steps", "repeats", "workers", "table_episodes", "torch_threads"):
         if getattr(args, option) < 1:
-            raise ConfigError(f"--{option}", f"must be >= 1, got {getattr(args, option)}")
+            raise ConfigError(f"--{option.replace('_', '-')}", f"must be >= 1, got {getattr(args, option)}")
     if args.what == "train" and not 2 <= args.workers <= 4:
         raise ConfigError("--workers", f"train: must be between 2 and 4 (the processes that split B = 4 scenarios, against one), got {args.workers}")
     scenario = _load(args)
@@ -189,12 +189,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "world":
         bench_world(scenario, steps=args.steps, repeats=args.repeats, seed=seed)
     elif args.what == "train":
-        if args.torch_threads < 1:
-            raise ConfigError("--torch-threads", f"must be >= 1, got {args.torch_threads}")
         bench_train(scenario, steps=max(args.steps // 2, 2), processes=args.workers, repeats=args.repeats, torch_threads=args.torch_threads)
     else:
-        if args.table_episodes < 1:
-            raise ConfigError("--table-episodes", f"must be >= 1, got {args.table_episodes}")
         if args.num_auvs or args.region:
             for n in args.num_auvs or []:
                 if not 1 <= n <= MAX_AUVS:
@@ -418,7 +414,7 @@ def make_parser() -> argparse.ArgumentParser:
     bench.add_argument("--table-episodes", type=int, default=2, help="env: episodes per Table-1 cell to time and project to 500 (default: 2)")
     bench.add_argument("--num-auvs", type=int, nargs="+", default=None, help="env: time these team sizes instead (a table of ms per step and per AUV-step)")
     bench.add_argument("--region", type=float, nargs="+", default=None, help="env: ... and these square region sizes in m, 1 m cells (with --num-auvs or alone)")
-    bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: processes stepping B = 4 scenarios (env.processes), against one (default: 2)")
+    bench.add_argument("--workers", type=int, default=2, help="env: worker processes for the Table-1 timing; train: processes stepping B = 4 scenarios (env.processes, 2 to 4), against one (default: 2)")
     bench.add_argument("--torch-threads", type=int, default=1, help="train: torch threads for the gradient updates and their ceiling, as run.torch_threads sets them in training (default: 1)")
     bench.set_defaults(func=cmd_bench)
     return parser

@@ -124,16 +124,16 @@ def test_bench_world_prints_the_ratio_line():
     assert figures["world_ms"] > 0 and figures["floor_ms"] > 0 and figures["rays"] > 100
 
 
-
 def test_table_projection_counts_the_start_up_once():
     from acsla.bench import project_table
 
-    # 12 cells, 3 rounds: 5 s of start-up, then 1 s per episode (the first round ends at 17 s)
-    projected, per_episode = project_table(17.0, 41.0, 36, 12, 500)
+    # 12 cells, 3 rounds: 5 s of start-up, then 1 s per episode (the first round ends at 17 s,
+    # the last row at 41 s), then 0.5 s of shutdown: start-up and shutdown counted once
+    projected, per_episode = project_table(17.0, 41.0, 41.5, 36, 12, 500)
     assert per_episode == pytest.approx(1.0)
-    assert projected == pytest.approx(5.0 + 12 * 500)
+    assert projected == pytest.approx(5.0 + 12 * 500 + 0.5)
     # one round only: no later rate, the start-up shares every episode's time
-    projected, per_episode = project_table(17.0, 17.0, 12, 12, 500)
+    projected, per_episode = project_table(17.0, 17.0, 17.0, 12, 12, 500)
     assert per_episode == pytest.approx(17.0 / 12)
     assert projected == pytest.approx(17.0 * 500)
 
@@ -150,6 +150,7 @@ def test_bench_refuses_bad_counts_in_one_line(argv, message, capsys):
 
     assert main(["bench", *argv]) == 2
     assert capsys.readouterr().err.strip() == f"acsla: error: {message}"
+
 
 def test_hull_draft_constant_matches_the_model():
     """Scenario validation uses HULL_DRAFT for the seabed clearance: it must cover the real hull."""
